@@ -1,0 +1,288 @@
+"""Gaits: fixed points of the step map, their stability and what a designer reads off them.
+
+Owns the relaxed Newton-Raphson of eq. (27) with the convergence test of eq. (28), the Jacobian
+of P by finite differences, the eigenvalues of eq. (29), continuation from the nominal gait for
+cold starts, and the `Gait` record. SI units; angles rad.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable, Sequence
+
+import numpy as np
+
+from . import step as stepmod
+from .errors import Status
+from .params import NOMINAL, Params
+
+TOL = 1e-9                 # eq. (28): max_i |P(x)_i - x_i| < TOL (mixed units, as in MODEL.md sec. 6)
+FD_STEP = 1e-6             # forward-difference step of the Jacobian
+MAX_ITER = 40
+# A cold-start guess for the nominal biped, option B (MODEL.md sec. 6; 11 NR iterations).
+NOMINAL_GUESS_B = np.array([-0.35, -0.40, 0.97, 0.985, 0.9, -0.9, 0.0, 0.0])
+NOMINAL_GUESS_A = np.array([-0.25, -0.25, 0.97, 0.97, 0.6, 0.0, 0.0, 0.0])
+CONTINUATION_STEP = 0.02   # m in ra, rb (MODEL.md sec. 6: steps over ~0.02 m can leave P's domain)
+
+
+@dataclasses.dataclass(frozen=True)
+class Gait:
+    """A fixed point x* = P(x*) and its properties (or why none was found)."""
+
+    params: Params
+    found: bool
+    status: Status
+    message: str
+    fixed_point: np.ndarray          # (8) theta, psi [rad], L1, L2 [m], rates [rad/s, m/s] at the step start
+    eigenvalues: np.ndarray          # (8) complex, of the Jacobian of P at x* (eq. 29)
+    iterations: int
+    residual: float                  # max|P(x) - x| at the returned point
+    velocity: float = math.nan       # m/s, step length / step period
+    step_length: float = math.nan    # m, hip advance along the slope over one step
+    step_period: float = math.nan    # s, start of single stance to toe-off
+    cot: float = math.nan            # (damper + impact losses) / (Mtot g step length), eq. (30)
+    impact_loss: float = math.nan    # J per step
+    damper_loss: float = math.nan    # J per step
+    peak_grf: float = math.nan       # N, peak normal force on the leading foot in double stance
+    peak_stance_force: float = math.nan   # N
+    required_friction: float = math.nan   # max |Fx/N|
+    max_penetration: float = math.nan     # m, swing-foot scuffing depth (ignored by the model)
+    t_heel_strike: float = math.nan       # s
+    jacobian: np.ndarray | None = None
+
+    @property
+    def max_abs_eigenvalue(self) -> float:
+        return float(np.max(np.abs(self.eigenvalues))) if self.eigenvalues.size else math.nan
+
+    @property
+    def stable(self) -> bool:
+        return bool(self.found and self.max_abs_eigenvalue < 1.0)
+
+    @property
+    def peak_grf_normalized(self) -> float:
+        return self.peak_grf / (self.params.Mtot * self.params.g)
+
+    @property
+    def cot_limit(self) -> float:
+        """sin|a| (eq. 31): what COT must equal on a periodic gait."""
+        return abs(math.sin(self.params.slope))
+
+    def as_dict(self) -> dict:
+        """Plain JSON-ready view (the CLI's --json keys and more)."""
+        return {
+            "found": self.found, "stable": self.stable, "status": self.status.name.lower(),
+            "message": self.message,
+            "eigenvalues": [[float(z.real), float(z.imag)] for z in self.eigenvalues],
+            "max_abs_eigenvalue": _f(self.max_abs_eigenvalue),
+            "fixed_point": [float(v) for v in self.fixed_point],
+            "velocity_mps": _f(self.velocity), "step_length_m": _f(self.step_length),
+            "step_period_s": _f(self.step_period), "cot": _f(self.cot), "peak_grf_n": _f(self.peak_grf),
+            "peak_grf_body_weights": _f(self.peak_grf_normalized),
+            "peak_stance_force_n": _f(self.peak_stance_force), "required_friction": _f(self.required_friction),
+            "impact_loss_j": _f(self.impact_loss), "damper_loss_j": _f(self.damper_loss),
+            "iterations": self.iterations, "residual": _f(self.residual),
+            "ra_m": self.params.ra, "rb_m": self.params.rb, "slope_deg": self.params.slope_deg,
+        }
+
+
+def _f(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+class _Cancelled(Exception):
+    pass
+
+
+def jacobian(params: Params, x: np.ndarray, px: np.ndarray | None = None,
+             h: float = FD_STEP) -> tuple[np.ndarray, Status]:
+    """Forward-difference Jacobian of P at x (8 step maps in one native call)."""
+    from . import native
+    if px is None:
+        px, st = stepmod.step_map(params, x)
+        if st != Status.OK:
+            return np.full((8, 8), np.nan), st
+    X = np.repeat(x[None, :], 8, axis=0) + h * np.eye(8)
+    Y, sts = native.step_many(params.vector(), stepmod.DEFAULT_OPTIONS, X)
+    bad = [int(s) for s in sts if s != 0]
+    if bad:
+        return np.full((8, 8), np.nan), Status(bad[0])
+    return (Y - px[None, :]).T / h, Status.OK
+
+
+def newton(params: Params, guess: np.ndarray, tol: float = TOL, max_iter: int = MAX_ITER,
+           should_stop: Callable[[], bool] | None = None) -> tuple[np.ndarray, float, int, Status, np.ndarray | None]:
+    """Relaxed Newton-Raphson, eq. (27): x+ = x + nu (I - dP)^-1 (P(x) - x), until eq. (28).
+
+    nu = 0.5 while the residual exceeds 1e-3, then 1; a trial point where P is undefined halves nu
+    (up to 5 times). Returns (x, residual, iterations, status, Jacobian at the last iterate or None).
+    """
+    x = np.asarray(guess, dtype=float).copy()
+    px, st = stepmod.step_map(params, x)
+    if st != Status.OK:
+        return x, math.inf, 0, st, None
+    res = float(np.max(np.abs(px - x)))
+    J = None
+    for it in range(1, max_iter + 1):
+        if should_stop is not None and should_stop():
+            raise _Cancelled
+        if res < tol:
+            return x, res, it - 1, Status.OK, J
+        J, st = jacobian(params, x, px)
+        if st != Status.OK:
+            return x, res, it, st, None
+        try:
+            dx = np.linalg.solve(np.eye(8) - J, px - x)
+        except np.linalg.LinAlgError:
+            return x, res, it, Status.NO_CONVERGENCE, J
+        nu = 0.5 if res > 1e-3 else 1.0
+        for _ in range(6):
+            xt = x + nu * dx
+            pxt, st = stepmod.step_map(params, xt)
+            if st == Status.OK:
+                break
+            nu *= 0.5
+        else:
+            return x, res, it, st, J
+        x, px = xt, pxt
+        res = float(np.max(np.abs(px - x)))
+        if not math.isfinite(res):
+            return x, res, it, Status.INTERNAL_ERROR, J
+    return x, res, max_iter, (Status.OK if res < tol else Status.NO_CONVERGENCE), J
+
+
+def describe(params: Params, x: np.ndarray, residual: float, iterations: int,
+             J: np.ndarray | None = None) -> Gait:
+    """Build the Gait record at a converged fixed point x (Jacobian recomputed there if not given)."""
+    s = stepmod.take_step(params, x)
+    if J is None:
+        J, st = jacobian(params, x, s.x_next)
+        if st != Status.OK:
+            return failed(params, st, f"the Jacobian at the fixed point is undefined: {st.reason}", x, iterations, residual)
+    eig = np.linalg.eigvals(J)
+    eig = eig[np.argsort(-np.abs(eig))]
+    length = stepmod.hip_advance(params, s)
+    lost = s.damper_loss + s.impact_loss
+    return Gait(params=params, found=True, status=Status.OK, message="ok", fixed_point=x.copy(),
+                eigenvalues=eig, iterations=iterations, residual=residual,
+                velocity=length / s.t_to, step_length=length, step_period=s.t_to,
+                cot=lost / (params.Mtot * params.g * length), impact_loss=s.impact_loss,
+                damper_loss=s.damper_loss, peak_grf=s.peak_lead_normal, peak_stance_force=s.peak_stance_force,
+                required_friction=s.required_friction, max_penetration=s.max_penetration,
+                t_heel_strike=s.t_hs, jacobian=J)
+
+
+def failed(params: Params, status: Status, message: str, x: np.ndarray | None = None,
+           iterations: int = 0, residual: float = math.nan) -> Gait:
+    return Gait(params=params, found=False, status=status, message=message,
+                fixed_point=np.full(8, np.nan) if x is None else np.asarray(x, dtype=float).copy(),
+                eigenvalues=np.zeros(0, dtype=complex), iterations=iterations, residual=residual)
+
+
+def solve(params: Params, guess: np.ndarray, tol: float = TOL, max_iter: int = MAX_ITER,
+          should_stop: Callable[[], bool] | None = None) -> Gait:
+    """Newton from one guess; the Gait record, or why it failed."""
+    try:
+        x, res, it, st, J = newton(params, guess, tol, max_iter, should_stop)
+    except _Cancelled:
+        return failed(params, Status.CANCELLED, "cancelled")
+    if st != Status.OK:
+        return failed(params, st, f"{st.reason} (after {it} Newton iterations, residual {res:.3g})", x, it, res)
+    return describe(params, x, res, it)
+
+
+def nominal_guess(params: Params) -> np.ndarray:
+    return NOMINAL_GUESS_B.copy() if params.leg_ref == "B" else NOMINAL_GUESS_A.copy()
+
+
+def homotopy(start: Params, target: Params) -> Callable[[float], Params]:
+    """Params on the straight line from start (s = 0) to target (s = 1), in every numeric field."""
+    names = ("M", "m", "l", "k", "b", "Lnat", "ra", "rb", "slope", "g")
+    a = np.array([getattr(start, n) for n in names])
+    b = np.array([getattr(target, n) for n in names])
+
+    def at(s: float) -> Params:
+        v = a + s * (b - a) if s < 1 else b
+        return target.replace(**{n: float(val) for n, val in zip(names, v)})
+    return at
+
+
+def continuation_steps(start: Params, target: Params, max_step: float = CONTINUATION_STEP) -> int:
+    """How many equal steps keep every change within the continuation step (foot radii in m,
+    slope in degrees/10, other parameters in relative terms / 10)."""
+    d = max(abs(target.ra - start.ra), abs(target.rb - start.rb)) / max_step
+    d = max(d, abs(math.degrees(target.slope - start.slope)) / 0.2)
+    for n in ("M", "m", "l", "k", "b", "Lnat", "g"):
+        a, b = getattr(start, n), getattr(target, n)
+        d = max(d, abs(b - a) / max(abs(a), 1e-9) / 0.1)
+    return max(1, math.ceil(d - 1e-12))
+
+
+def continue_to(target: Params, start_gait: Gait, tol: float = TOL, max_iter: int = MAX_ITER,
+                should_stop: Callable[[], bool] | None = None, max_halvings: int = 4) -> Gait:
+    """Follow the fixed point from a solved gait to `target` along the straight parameter path,
+    with a secant predictor and step halving when Newton leaves P's domain."""
+    path = homotopy(start_gait.params, target)
+    n = continuation_steps(start_gait.params, target)
+    s, ds = 0.0, 1.0 / n
+    x_prev, s_prev = None, None
+    x = start_gait.fixed_point.copy()
+    halvings = 0
+    total_it = 0
+    last: Gait | None = None
+    while s < 1.0 - 1e-12:
+        s_new = min(1.0, s + ds)
+        pred = x if x_prev is None else x + (x - x_prev) * (s_new - s) / (s - s_prev)
+        p_new = path(s_new)
+        final = s_new >= 1.0 - 1e-12
+        try:
+            xn, res, it, st, J = newton(p_new, pred, tol if final else max(tol, 1e-7), max_iter, should_stop)
+        except _Cancelled:
+            return failed(target, Status.CANCELLED, "cancelled")
+        total_it += it
+        if st != Status.OK:
+            if halvings >= max_halvings:
+                return failed(target, st, f"{st.reason} (continuation from ra={start_gait.params.ra:.4g}, "
+                              f"rb={start_gait.params.rb:.4g} stopped at s={s:.3f} of the path)", xn, total_it, res)
+            halvings += 1
+            ds *= 0.5
+            continue
+        x_prev, s_prev, x, s = x, s, xn, s_new
+        if final:
+            last = describe(target, x, res, total_it)
+    assert last is not None
+    return last
+
+
+def find_gait(params: Params = NOMINAL, guess: Sequence[float] | None = None, tol: float = TOL,
+              max_iter: int = MAX_ITER, should_stop: Callable[[], bool] | None = None) -> Gait:
+    """The gait of `params`: Newton from `guess` if given, else from the nominal gait by continuation.
+
+    A given guess that fails falls back to the cold start. `should_stop()` is polled between
+    iterations (cancellation)."""
+    if guess is not None:
+        g = np.asarray(guess, dtype=float)
+        if g.shape != (8,) or not np.all(np.isfinite(g)):
+            return failed(params, Status.INVALID_REQUEST, "the initial guess must be 8 finite numbers")
+        gait = solve(params, g, tol, max_iter, should_stop)
+        if gait.found or gait.status == Status.CANCELLED:
+            return gait
+    base = nominal_gait(params.leg_ref, params.g)
+    if not base.found:
+        return base
+    same = all(getattr(base.params, n) == getattr(params, n)
+               for n in ("M", "m", "l", "k", "b", "Lnat", "ra", "rb", "slope", "g"))
+    if same:
+        return dataclasses.replace(base, params=params)
+    return continue_to(params, base, tol, max_iter, should_stop)
+
+
+_NOMINAL_CACHE: dict[tuple, Gait] = {}
+
+
+def nominal_gait(leg_ref: str = "B", g: float = 9.81) -> Gait:
+    """The Table I gait (computed once per process from the built-in guess)."""
+    key = (leg_ref, g)
+    if key not in _NOMINAL_CACHE:
+        p = NOMINAL.replace(leg_ref=leg_ref, g=g)
+        _NOMINAL_CACHE[key] = solve(p, nominal_guess(p))
+    return _NOMINAL_CACHE[key]
