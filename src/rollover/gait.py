@@ -113,8 +113,10 @@ def newton(params: Params, guess: np.ndarray, tol: float = TOL, max_iter: int = 
            should_stop: Callable[[], bool] | None = None) -> tuple[np.ndarray, float, int, Status, np.ndarray | None]:
     """Relaxed Newton-Raphson, eq. (27): x+ = x + nu (I - dP)^-1 (P(x) - x), until eq. (28).
 
-    nu = 0.5 while the residual exceeds 1e-3, then 1; a trial point where P is undefined halves nu
-    (up to 5 times). Returns (x, residual, iterations, status, Jacobian at the last iterate or None).
+    The relaxation nu is chosen per iteration by backtracking: the full step (nu = 1) first, halved
+    (up to 5 times) while P is undefined at the trial point or the residual grows. This keeps the
+    quadratic convergence of nu = 1 near the solution and the robustness of MODEL.md's nu = 0.5 far
+    from it. Returns (x, residual, iterations, status, Jacobian at the last iterate or None).
     """
     x = np.asarray(guess, dtype=float).copy()
     px, st = stepmod.step_map(params, x)
@@ -134,17 +136,20 @@ def newton(params: Params, guess: np.ndarray, tol: float = TOL, max_iter: int = 
             dx = np.linalg.solve(np.eye(8) - J, px - x)
         except np.linalg.LinAlgError:
             return x, res, it, Status.NO_CONVERGENCE, J
-        nu = 0.5 if res > 1e-3 else 1.0
+        nu, best = 1.0, None
         for _ in range(6):
             xt = x + nu * dx
             pxt, st = stepmod.step_map(params, xt)
             if st == Status.OK:
-                break
+                rt = float(np.max(np.abs(pxt - xt)))
+                if best is None or rt < best[2]:
+                    best = (xt, pxt, rt)
+                if rt < res:
+                    break
             nu *= 0.5
-        else:
+        if best is None:
             return x, res, it, st, J
-        x, px = xt, pxt
-        res = float(np.max(np.abs(px - x)))
+        x, px, res = best
         if not math.isfinite(res):
             return x, res, it, Status.INTERNAL_ERROR, J
     return x, res, max_iter, (Status.OK if res < tol else Status.NO_CONVERGENCE), J

@@ -14,8 +14,9 @@ import numpy as np
 _HERE = pathlib.Path(__file__).resolve().parent
 
 # option vector (OPT_* in rollover_native.h)
-OPT_RTOL, OPT_ATOL, OPT_TMAX_SSP, OPT_TMAX_DSP, OPT_MIN_HIP, OPT_BAUMGARTE, OPT_H0, OPT_HMAX, OPT_SAMPLE_DT = range(9)
-OPT_SIZE = 9
+(OPT_RTOL, OPT_ATOL, OPT_TMAX_SSP, OPT_TMAX_DSP, OPT_MIN_HIP, OPT_BAUMGARTE, OPT_H0, OPT_HMAX, OPT_SAMPLE_DT,
+ OPT_IMPULSE_TOL) = range(10)
+OPT_SIZE = 10
 # output vector (OUT_* in rollover_native.h)
 OUT_STATUS, OUT_X_NEXT, OUT_T_HS, OUT_T_TO = 0, 1, 9, 10
 OUT_X_HS_MINUS, OUT_X_HS_PLUS, OUT_X_TO = 11, 19, 27
@@ -53,11 +54,13 @@ def _ptr(a: np.ndarray) -> ctypes._Pointer:
 
 def options(rtol: float = 1e-10, atol: float = 1e-11, tmax_ssp: float = 3.0, tmax_dsp: float = 1.0,
             min_hip: float = 0.4, baumgarte: float = 20.0, h0: float = 1e-3, hmax: float = 0.05,
-            sample_dt: float = 0.0) -> np.ndarray:
-    """The integrator's option vector. Times in s, heights in m, Baumgarte constant in 1/s."""
+            sample_dt: float = 0.0, impulse_tol: float = 1e-3) -> np.ndarray:
+    """The integrator's option vector. Times in s, heights in m, Baumgarte constant in 1/s;
+    impulse_tol: a trailing-foot heel-strike impulse below -impulse_tol |Lambda2| fails the step."""
     o = np.zeros(OPT_SIZE)
     o[[OPT_RTOL, OPT_ATOL, OPT_TMAX_SSP, OPT_TMAX_DSP, OPT_MIN_HIP, OPT_BAUMGARTE, OPT_H0, OPT_HMAX,
-       OPT_SAMPLE_DT]] = [rtol, atol, tmax_ssp, tmax_dsp, min_hip, baumgarte, h0, hmax, sample_dt]
+       OPT_SAMPLE_DT, OPT_IMPULSE_TOL]] = [rtol, atol, tmax_ssp, tmax_dsp, min_hip, baumgarte, h0, hmax,
+                                           sample_dt, impulse_tol]
     return o
 
 

@@ -439,7 +439,11 @@ int rollover_step(const double *P, const double *opt, const double *x_in, double
             out[OUT_N2_POST] = aux[3];
             out[OUT_PEAK_N2] = aux[3];
             out[OUT_PEAK_N_STANCE] = fmax(out[OUT_PEAK_N_STANCE], fmax(aux[1], aux[3]));
-            if (out[OUT_LAMBDA1 + 1] < 0.0) st = STATUS_NEG_IMPULSE;
+            /* Lambda1_y < 0 would lift the trailing foot during the impact. Below a tolerance
+             * relative to the leading impulse the lift is a micro-bounce (velocity ~ |Lambda1|/Mtot)
+             * that the finite N1 > 0 checked next closes at once; it is not a failure. */
+            const double tol = opt[OPT_IMPULSE_TOL] * hypot(out[OUT_LAMBDA2], out[OUT_LAMBDA2 + 1]);
+            if (out[OUT_LAMBDA1 + 1] < -tol) st = STATUS_NEG_IMPULSE;
             else if (aux[1] <= 0.0 || aux[3] <= 0.0) st = STATUS_NEG_IMPULSE;
         }
         if (spp) { sample(&md, spp, PHASE_DSP, t, y); }

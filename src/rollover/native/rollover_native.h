@@ -19,7 +19,7 @@ enum {
 /* options vector */
 enum {
     OPT_RTOL, OPT_ATOL, OPT_TMAX_SSP, OPT_TMAX_DSP, OPT_MIN_HIP, OPT_BAUMGARTE,
-    OPT_H0, OPT_HMAX, OPT_SAMPLE_DT, OPT_SIZE
+    OPT_H0, OPT_HMAX, OPT_SAMPLE_DT, OPT_IMPULSE_TOL, OPT_SIZE
 };
 
 /* output vector of one step */
