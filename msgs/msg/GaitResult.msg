@@ -16,14 +16,15 @@
 uint8 STATUS_OK=0                     # a fixed point was found (see "stable")
 uint8 STATUS_NO_CONVERGENCE=1         # the fixed point solver did not converge
 uint8 STATUS_NO_HEEL_STRIKE=2         # the swing foot never struck the ground
-uint8 STATUS_FALL=3                   # the walker fell (hip hit the ground or leg passed horizontal)
+uint8 STATUS_FALL=3                   # the walker fell (hip below 0.4 m above the ground)
 uint8 STATUS_LEADING_FOOT_LIFT=4      # the leading foot lifted off during double stance
-uint8 STATUS_FLIGHT=5                 # both feet left the ground
+uint8 STATUS_FLIGHT=5                 # the stance foot's normal force went negative in single stance
 uint8 STATUS_DOUBLE_STANCE_TIMEOUT=6  # double stance did not end within the time limit
 uint8 STATUS_INVALID_REQUEST=7        # the request was malformed (e.g. negative ra, uphill slope)
 uint8 STATUS_INTERNAL_ERROR=8         # an unexpected error in the solver; see "message"
 uint8 STATUS_NEGATIVE_IMPULSE=9       # the impact required a pulling (negative) ground impulse
 uint8 STATUS_CANCELLED=10             # the computation was cancelled
+uint8 STATUS_SWING_FELL_BACK=11       # the swing leg fell back behind the hip with its foot off the ground
 
 # stamp: when the result was computed (wall clock); frame_id unused (empty).
 std_msgs/Header header

@@ -118,8 +118,117 @@ def cmd_simulate(a: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_not_yet(a: argparse.Namespace) -> int:
-    raise UsageError(f"'{a.command}' is not available in this build")
+class Progress:
+    """done/total, rate and time left: a bar redrawn in place on a terminal, plain lines otherwise."""
+
+    def __init__(self, label: str, stream=None, every_s: float = 5.0):
+        self.label = label
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+        self.t0 = None
+        self.last = 0.0
+        self.every_s = every_s
+        self.start_done = 0
+
+    def __call__(self, done: int, total: int) -> None:
+        import time
+        now = time.monotonic()
+        if self.t0 is None:
+            self.t0, self.start_done = now, done
+        el = now - self.t0
+        rate = (done - self.start_done) / el if el > 0 else 0.0
+        left = (total - done) / rate if rate > 0 else float("nan")
+        eta = f"{int(left // 60)}:{int(left % 60):02d}" if math.isfinite(left) else "--:--"
+        if self.tty:
+            w = 30
+            fill = int(w * done / max(total, 1))
+            self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (w - fill)}] {done}/{total} {rate:5.1f}/s  left {eta} ")
+            if done >= total:
+                self.stream.write("\n")
+            self.stream.flush()
+        elif done >= total or now - self.last >= self.every_s or done == self.start_done:
+            self.stream.write(f"{self.label}: {done}/{total} done, {rate:.1f}/s, {eta} left\n")
+            self.stream.flush()
+            self.last = now
+
+
+def cmd_sweep(a: argparse.Namespace) -> int:
+    import pathlib
+
+    from . import bags, records, sweep
+    ra = sweep.parse_range(a.ra)
+    rb = sweep.parse_range(a.rb)
+    slopes_deg = a.slope_deg or [-2.0]
+    slopes = [math.radians(d) for d in slopes_deg]
+    base = Params(M=a.M, m=a.m, l=a.l, k=a.k, b=a.b, Lnat=a.lnat, leg_ref=a.leg_ref)
+    sweep.plan(ra, rb, slopes, base)                 # validates every point before any work
+    if a.workers is not None and not 1 <= a.workers <= 256:
+        raise UsageError(f"--workers must be between 1 and 256, got {a.workers}")
+    if a.ros:
+        from rollover_ros.sweep_client import run_ros_sweep   # needs the ROS wheels
+        return run_ros_sweep(ra, rb, slopes, base, a.out, gait_servers=a.workers or 2, progress=Progress("sweep"))
+    out = pathlib.Path(a.out)
+    done = {}
+    if out.exists():
+        rows = bags.read_gaits(out)
+        done = {sweep.key_of(r["ra"], r["rb"], r["slope"]): records.gait_from_row(r, base) for r in rows
+                if r["status"] != int(records.Status.CANCELLED)}
+        print(f"resuming {out}: {len(done)} results already there", file=sys.stderr)
+    info = sweep.sweep_info(ra, rb, slopes, base)
+    import time
+    t0 = time.perf_counter()
+    with bags.BagWriter(out, resume=out.exists(), metadata={"rollover_sweep": info}) as bag:
+        bag.write(bags.SWEEP_INFO_TOPIC, bags.SWEEP_INFO_TYPE, {"data": info}, time.time_ns())
+
+        def on_result(task, g):
+            ns = time.time_ns()
+            bag.write(bags.GAIT_TOPIC, bags.GAIT_TYPE, records.gait_result(g, ns), ns)
+
+        results = sweep.run_sweep(ra, rb, slopes, base, workers=a.workers, on_result=on_result,
+                                  progress=Progress("sweep"), done=done)
+    wall = time.perf_counter() - t0
+    found = sum(g.found for g in results.values())
+    stable = sum(g.stable for g in results.values())
+    print(f"{len(results)} shapes x slopes: {found} gaits found, {stable} stable, "
+          f"{len(results) - found} without a gait; {wall:.1f} s -> {out}")
+    return 0
+
+
+def cmd_analyze(a: argparse.Namespace) -> int:
+    import pathlib
+
+    from .analysis import analyze
+    for b in a.bags:
+        if not pathlib.Path(b).exists():
+            raise UsageError(f"no such bag: {b}")
+    res = analyze([pathlib.Path(b) for b in a.bags], pathlib.Path(a.out), velocity=a.velocity)
+    for f in res.get("pngs", []) + res.get("csv", []):
+        print(f)
+    return 0
+
+
+def cmd_animate(a: argparse.Namespace) -> int:
+    import pathlib
+
+    from .animate import animate
+    if not pathlib.Path(a.bag).exists():
+        raise UsageError(f"no such bag: {a.bag}")
+    print(animate(pathlib.Path(a.bag), pathlib.Path(a.out), steps=a.steps, fps=a.fps))
+    return 0
+
+
+def cmd_bag(a: argparse.Namespace) -> int:
+    import pathlib
+
+    from . import bags
+    if not pathlib.Path(a.bag).exists():
+        raise UsageError(f"no such bag: {a.bag}")
+    if a.action == "repair":
+        print(bags.repair(a.bag))
+    else:
+        info = bags.bag_info(a.bag)
+        print(json.dumps(info, indent=2, default=str))
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -138,6 +247,33 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--perturb", type=_number, default=0.0, help="added to the angles and angular rates of the fixed point (rad, rad/s)")
     s.add_argument("--out", required=True, help="output: a bag directory, or a .npz / .csv file")
     s.set_defaults(func=cmd_simulate)
+    w = sub.add_parser("sweep", help="gaits over a grid of foot shapes and slopes, into a bag")
+    _add_biped(w, slopes=True)
+    w.set_defaults(ra="0.02:0.40:10", rb="0.02:0.40:10")
+    for act in w._actions:
+        if act.dest in ("ra", "rb"):
+            act.type = str
+            act.help = "grid start:stop:N (m) or a comma-separated list"
+    w.add_argument("--slope-deg", type=_number, action="append", help="slope in degrees; repeat for several (-2)")
+    w.add_argument("--out", required=True, help="bag directory (an existing one is resumed: done shapes are skipped)")
+    w.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core); with --ros, gait servers")
+    w.add_argument("--ros", action="store_true", help="run through the ROS 2 nodes (gait servers + sweep manager)")
+    w.set_defaults(func=cmd_sweep)
+    z = sub.add_parser("analyze", help="figures and tables from sweep and simulate bags")
+    z.add_argument("bags", nargs="+")
+    z.add_argument("--out", required=True, help="output directory for PNG and CSV files")
+    z.add_argument("--velocity", type=_number, default=0.6, help="target forward velocity of Fig. 7, m/s (0.6)")
+    z.set_defaults(func=cmd_analyze)
+    n = sub.add_parser("animate", help="draw the walker from a simulate bag into a GIF")
+    n.add_argument("bag")
+    n.add_argument("--out", required=True, help="walk.gif")
+    n.add_argument("--steps", type=int, default=None)
+    n.add_argument("--fps", type=int, default=30)
+    n.set_defaults(func=cmd_animate)
+    bg = sub.add_parser("bag", help="bag tools: info, repair")
+    bg.add_argument("action", choices=("info", "repair"))
+    bg.add_argument("bag")
+    bg.set_defaults(func=cmd_bag)
     return p
 
 

@@ -222,63 +222,100 @@ def continuation_steps(start: Params, target: Params, max_step: float = CONTINUA
     return max(1, math.ceil(d - 1e-12))
 
 
-def continue_to(target: Params, start_gait: Gait, tol: float = TOL, max_iter: int = MAX_ITER,
-                should_stop: Callable[[], bool] | None = None, max_halvings: int = 4) -> Gait:
-    """Follow the fixed point from a solved gait to `target` along the straight parameter path,
-    with a secant predictor and step halving when Newton leaves P's domain."""
-    path = homotopy(start_gait.params, target)
-    n = continuation_steps(start_gait.params, target)
+def continue_to(target: Params, start_params: Params, start_x: np.ndarray, tol: float = TOL,
+                max_iter: int = MAX_ITER, should_stop: Callable[[], bool] | None = None,
+                max_halvings: int = 4) -> Gait:
+    """Follow the fixed point start_x of start_params to `target` along the straight parameter
+    path, in steps within CONTINUATION_STEP, with a secant predictor and step halving when
+    Newton leaves P's domain."""
+    path = homotopy(start_params, target)
+    n = continuation_steps(start_params, target)
     s, ds = 0.0, 1.0 / n
     x_prev, s_prev = None, None
-    x = start_gait.fixed_point.copy()
+    x = np.asarray(start_x, dtype=float).copy()
     halvings = 0
     total_it = 0
-    last: Gait | None = None
-    while s < 1.0 - 1e-12:
+    while True:
         s_new = min(1.0, s + ds)
         pred = x if x_prev is None else x + (x - x_prev) * (s_new - s) / (s - s_prev)
-        p_new = path(s_new)
         final = s_new >= 1.0 - 1e-12
+        p_new = target if final else path(s_new)
         try:
-            xn, res, it, st, J = newton(p_new, pred, tol if final else max(tol, 1e-7), max_iter, should_stop)
+            xn, res, it, st, _ = newton(p_new, pred, tol if final else max(tol, 1e-7), max_iter, should_stop)
         except _Cancelled:
             return failed(target, Status.CANCELLED, "cancelled")
         total_it += it
         if st != Status.OK:
             if halvings >= max_halvings:
-                return failed(target, st, f"{st.reason} (continuation from ra={start_gait.params.ra:.4g}, "
-                              f"rb={start_gait.params.rb:.4g} stopped at s={s:.3f} of the path)", xn, total_it, res)
+                where = "" if n == 1 and halvings == 0 else f" (continuation from ra={start_params.ra:.4g}, rb={start_params.rb:.4g} m stopped at {s:.0%} of the path)"
+                return failed(target, st, f"{st.reason}{where}", xn, total_it, res)
             halvings += 1
             ds *= 0.5
             continue
-        x_prev, s_prev, x, s = x, s, xn, s_new
         if final:
-            last = describe(target, x, res, total_it)
-    assert last is not None
-    return last
+            gait = describe(target, xn, res, total_it)
+            remember(gait)
+            return gait
+        x_prev, s_prev, x, s = x, s, xn, s_new
 
 
 def find_gait(params: Params = NOMINAL, guess: Sequence[float] | None = None, tol: float = TOL,
-              max_iter: int = MAX_ITER, should_stop: Callable[[], bool] | None = None) -> Gait:
-    """The gait of `params`: Newton from `guess` if given, else from the nominal gait by continuation.
+              max_iter: int = MAX_ITER, should_stop: Callable[[], bool] | None = None,
+              guess_params: Params | None = None) -> Gait:
+    """The gait of `params`.
 
-    A given guess that fails falls back to the cold start. `should_stop()` is polled between
-    iterations (cancellation)."""
+    * guess and guess_params given: the guess is the fixed point of guess_params (a solved
+      neighbour), followed to params by continuation.
+    * guess alone: Newton from it.
+    * neither, or the above failed: continuation from the nearest gait solved so far in this
+      process (the nominal gait, solved from a built-in guess, at the least). This is the cold
+      start: it needs no guess for any foot where a gait is connected to the nominal one.
+    `should_stop()` is polled between Newton iterations (cancellation)."""
     if guess is not None:
         g = np.asarray(guess, dtype=float)
         if g.shape != (8,) or not np.all(np.isfinite(g)):
             return failed(params, Status.INVALID_REQUEST, "the initial guess must be 8 finite numbers")
-        gait = solve(params, g, tol, max_iter, should_stop)
+        if guess_params is not None:
+            gait = continue_to(params, guess_params, g, tol, max_iter, should_stop)
+        else:
+            gait = solve(params, g, tol, max_iter, should_stop)
+            if gait.found:
+                remember(gait)
         if gait.found or gait.status == Status.CANCELLED:
             return gait
     base = nominal_gait(params.leg_ref, params.g)
     if not base.found:
         return base
-    same = all(getattr(base.params, n) == getattr(params, n)
-               for n in ("M", "m", "l", "k", "b", "Lnat", "ra", "rb", "slope", "g"))
-    if same:
-        return dataclasses.replace(base, params=params)
-    return continue_to(params, base, tol, max_iter, should_stop)
+    start_p, start_x = nearest_known(params, base)
+    if start_p == params:      # solved before in this process (the nominal gait, say)
+        if start_p is base.params:
+            return base
+        return solve(params, start_x, tol, max_iter, should_stop)
+    return continue_to(params, start_p, start_x, tol, max_iter, should_stop)
+
+
+# Gaits solved in this process, for cold starts: (params, fixed point). Bounded; oldest dropped.
+_ATLAS: list[tuple[Params, np.ndarray]] = []
+ATLAS_SIZE = 4096
+
+
+def remember(g: Gait) -> None:
+    if g.found:
+        _ATLAS.append((g.params, g.fixed_point.copy()))
+        if len(_ATLAS) > ATLAS_SIZE:
+            del _ATLAS[: len(_ATLAS) - ATLAS_SIZE]
+
+
+def nearest_known(params: Params, base: Gait) -> tuple[Params, np.ndarray]:
+    """The solved gait closest to params in continuation steps (ties: the most recent)."""
+    best = (continuation_steps(base.params, params), base.params, base.fixed_point)
+    for p, x in reversed(_ATLAS):
+        if p.leg_ref != params.leg_ref:
+            continue
+        n = continuation_steps(p, params)
+        if n < best[0]:
+            best = (n, p, x)
+    return best[1], best[2]
 
 
 _NOMINAL_CACHE: dict[tuple, Gait] = {}
