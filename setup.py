@@ -8,7 +8,7 @@ setup(
             sources=["src/rollover/native/rollover_native.c"],
             include_dirs=["src/rollover/native"],
             extra_compile_args=["-O3", "-std=c11", "-fno-math-errno"],
-            libraries=["m"],
+            libraries=["m", "pthread"],
             py_limited_api=False,
         )
     ]

@@ -110,32 +110,46 @@ def jacobian(params: Params, x: np.ndarray, px: np.ndarray | None = None,
 
 
 def newton(params: Params, guess: np.ndarray, tol: float = TOL, max_iter: int = MAX_ITER,
-           should_stop: Callable[[], bool] | None = None) -> tuple[np.ndarray, float, int, Status, np.ndarray | None]:
+           should_stop: Callable[[], bool] | None = None,
+           jacobian0: np.ndarray | None = None) -> tuple[np.ndarray, float, int, Status, np.ndarray | None]:
     """Relaxed Newton-Raphson, eq. (27): x+ = x + nu (I - dP)^-1 (P(x) - x), until eq. (28).
 
     The relaxation nu is chosen per iteration by backtracking: the full step (nu = 1) first, halved
     (up to 5 times) while P is undefined at the trial point or the residual grows. This keeps the
-    quadratic convergence of nu = 1 near the solution and the robustness of MODEL.md's nu = 0.5 far
-    from it. Returns (x, residual, iterations, status, Jacobian at the last iterate or None).
+    fast convergence of nu = 1 near the solution and the robustness of MODEL.md's nu = 0.5 far
+    from it.
+
+    The Jacobian is kept between iterations while it still contracts the residual at least
+    tenfold per iteration (the chord method: one step map per iteration instead of nine), and is
+    recomputed by finite differences when it does not. `jacobian0` (e.g. that of a neighbouring
+    gait in a sweep) seeds it. The fixed point is the same either way: only eq. (28) decides.
+    Returns (x, residual, iterations, status, the last finite-difference Jacobian or None).
     """
     x = np.asarray(guess, dtype=float).copy()
     px, st = stepmod.step_map(params, x)
     if st != Status.OK:
         return x, math.inf, 0, st, None
     res = float(np.max(np.abs(px - x)))
-    J = None
+    J = None if jacobian0 is None else np.asarray(jacobian0, dtype=float)
+    fresh = False                       # J was computed at the current iterate
+    J_fd = None
     for it in range(1, max_iter + 1):
         if should_stop is not None and should_stop():
             raise _Cancelled
         if res < tol:
-            return x, res, it - 1, Status.OK, J
-        J, st = jacobian(params, x, px)
-        if st != Status.OK:
-            return x, res, it, st, None
+            return x, res, it - 1, Status.OK, J_fd
+        if J is None:
+            J, st = jacobian(params, x, px)
+            if st != Status.OK:
+                return x, res, it, st, None
+            fresh, J_fd = True, J
         try:
             dx = np.linalg.solve(np.eye(8) - J, px - x)
         except np.linalg.LinAlgError:
-            return x, res, it, Status.NO_CONVERGENCE, J
+            if fresh:
+                return x, res, it, Status.NO_CONVERGENCE, J_fd
+            J = None
+            continue
         nu, best = 1.0, None
         for _ in range(6):
             xt = x + nu * dx
@@ -147,12 +161,21 @@ def newton(params: Params, guess: np.ndarray, tol: float = TOL, max_iter: int = 
                 if rt < res:
                     break
             nu *= 0.5
-        if best is None:
-            return x, res, it, st, J
+            if not fresh:        # an old Jacobian that fails the full step is not worth halving
+                break
+        if best is None or (not fresh and best[2] >= res):
+            if fresh:
+                return x, res, it, st if best is None else Status.NO_CONVERGENCE, J_fd
+            J = None             # recompute at this iterate and retry
+            continue
+        contraction = best[2] / res
         x, px, res = best
         if not math.isfinite(res):
-            return x, res, it, Status.INTERNAL_ERROR, J
-    return x, res, max_iter, (Status.OK if res < tol else Status.NO_CONVERGENCE), J
+            return x, res, it, Status.INTERNAL_ERROR, J_fd
+        fresh = False
+        if contraction > 0.1:
+            J = None
+    return x, res, max_iter, (Status.OK if res < tol else Status.NO_CONVERGENCE), J_fd
 
 
 def describe(params: Params, x: np.ndarray, residual: float, iterations: int,
@@ -184,10 +207,10 @@ def failed(params: Params, status: Status, message: str, x: np.ndarray | None = 
 
 
 def solve(params: Params, guess: np.ndarray, tol: float = TOL, max_iter: int = MAX_ITER,
-          should_stop: Callable[[], bool] | None = None) -> Gait:
+          should_stop: Callable[[], bool] | None = None, jacobian0: np.ndarray | None = None) -> Gait:
     """Newton from one guess; the Gait record, or why it failed."""
     try:
-        x, res, it, st, J = newton(params, guess, tol, max_iter, should_stop)
+        x, res, it, st, J = newton(params, guess, tol, max_iter, should_stop, jacobian0)
     except _Cancelled:
         return failed(params, Status.CANCELLED, "cancelled")
     if st != Status.OK:
@@ -224,7 +247,7 @@ def continuation_steps(start: Params, target: Params, max_step: float = CONTINUA
 
 def continue_to(target: Params, start_params: Params, start_x: np.ndarray, tol: float = TOL,
                 max_iter: int = MAX_ITER, should_stop: Callable[[], bool] | None = None,
-                max_halvings: int = 4) -> Gait:
+                max_halvings: int = 4, jacobian0: np.ndarray | None = None) -> Gait:
     """Follow the fixed point start_x of start_params to `target` along the straight parameter
     path, in steps within CONTINUATION_STEP, with a secant predictor and step halving when
     Newton leaves P's domain."""
@@ -235,17 +258,19 @@ def continue_to(target: Params, start_params: Params, start_x: np.ndarray, tol: 
     x = np.asarray(start_x, dtype=float).copy()
     halvings = 0
     total_it = 0
+    J = jacobian0
     while True:
         s_new = min(1.0, s + ds)
         pred = x if x_prev is None else x + (x - x_prev) * (s_new - s) / (s - s_prev)
         final = s_new >= 1.0 - 1e-12
         p_new = target if final else path(s_new)
         try:
-            xn, res, it, st, _ = newton(p_new, pred, tol if final else max(tol, 1e-7), max_iter, should_stop)
+            xn, res, it, st, Jn = newton(p_new, pred, tol if final else max(tol, 1e-7), max_iter, should_stop, J)
         except _Cancelled:
             return failed(target, Status.CANCELLED, "cancelled")
         total_it += it
         if st != Status.OK:
+            J = None
             if halvings >= max_halvings:
                 where = "" if n == 1 and halvings == 0 else f" (continuation from ra={start_params.ra:.4g}, rb={start_params.rb:.4g} m stopped at {s:.0%} of the path)"
                 return failed(target, st, f"{st.reason}{where}", xn, total_it, res)
@@ -257,11 +282,12 @@ def continue_to(target: Params, start_params: Params, start_x: np.ndarray, tol: 
             remember(gait)
             return gait
         x_prev, s_prev, x, s = x, s, xn, s_new
+        J = Jn if Jn is not None else J
 
 
 def find_gait(params: Params = NOMINAL, guess: Sequence[float] | None = None, tol: float = TOL,
               max_iter: int = MAX_ITER, should_stop: Callable[[], bool] | None = None,
-              guess_params: Params | None = None) -> Gait:
+              guess_params: Params | None = None, guess_jacobian: np.ndarray | None = None) -> Gait:
     """The gait of `params`.
 
     * guess and guess_params given: the guess is the fixed point of guess_params (a solved
@@ -270,15 +296,16 @@ def find_gait(params: Params = NOMINAL, guess: Sequence[float] | None = None, to
     * neither, or the above failed: continuation from the nearest gait solved so far in this
       process (the nominal gait, solved from a built-in guess, at the least). This is the cold
       start: it needs no guess for any foot where a gait is connected to the nominal one.
+    `guess_jacobian` (the Jacobian of P at the guess, e.g. a neighbour's) saves Newton work.
     `should_stop()` is polled between Newton iterations (cancellation)."""
     if guess is not None:
         g = np.asarray(guess, dtype=float)
         if g.shape != (8,) or not np.all(np.isfinite(g)):
             return failed(params, Status.INVALID_REQUEST, "the initial guess must be 8 finite numbers")
         if guess_params is not None:
-            gait = continue_to(params, guess_params, g, tol, max_iter, should_stop)
+            gait = continue_to(params, guess_params, g, tol, max_iter, should_stop, jacobian0=guess_jacobian)
         else:
-            gait = solve(params, g, tol, max_iter, should_stop)
+            gait = solve(params, g, tol, max_iter, should_stop, jacobian0=guess_jacobian)
             if gait.found:
                 remember(gait)
         if gait.found or gait.status == Status.CANCELLED:
@@ -286,36 +313,37 @@ def find_gait(params: Params = NOMINAL, guess: Sequence[float] | None = None, to
     base = nominal_gait(params.leg_ref, params.g)
     if not base.found:
         return base
-    start_p, start_x = nearest_known(params, base)
+    start_p, start_x, start_J = nearest_known(params, base)
     if start_p == params:      # solved before in this process (the nominal gait, say)
         if start_p is base.params:
             return base
-        return solve(params, start_x, tol, max_iter, should_stop)
-    return continue_to(params, start_p, start_x, tol, max_iter, should_stop)
+        return solve(params, start_x, tol, max_iter, should_stop, jacobian0=start_J)
+    return continue_to(params, start_p, start_x, tol, max_iter, should_stop, jacobian0=start_J)
 
 
 # Gaits solved in this process, for cold starts: (params, fixed point). Bounded; oldest dropped.
-_ATLAS: list[tuple[Params, np.ndarray]] = []
+_ATLAS: list[tuple[Params, np.ndarray, np.ndarray | None]] = []
 ATLAS_SIZE = 4096
 
 
 def remember(g: Gait) -> None:
     if g.found:
-        _ATLAS.append((g.params, g.fixed_point.copy()))
+        _ATLAS.append((g.params, g.fixed_point.copy(), g.jacobian))
         if len(_ATLAS) > ATLAS_SIZE:
             del _ATLAS[: len(_ATLAS) - ATLAS_SIZE]
 
 
-def nearest_known(params: Params, base: Gait) -> tuple[Params, np.ndarray]:
-    """The solved gait closest to params in continuation steps (ties: the most recent)."""
-    best = (continuation_steps(base.params, params), base.params, base.fixed_point)
-    for p, x in reversed(_ATLAS):
+def nearest_known(params: Params, base: Gait) -> tuple[Params, np.ndarray, np.ndarray | None]:
+    """The solved gait closest to params in continuation steps (ties: the most recent):
+    (its params, fixed point, Jacobian)."""
+    best = (continuation_steps(base.params, params), base.params, base.fixed_point, base.jacobian)
+    for p, x, J in reversed(_ATLAS):
         if p.leg_ref != params.leg_ref:
             continue
         n = continuation_steps(p, params)
         if n < best[0]:
-            best = (n, p, x)
-    return best[1], best[2]
+            best = (n, p, x, J)
+    return best[1], best[2], best[3]
 
 
 _NOMINAL_CACHE: dict[tuple, Gait] = {}

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import ctypes
 import importlib.machinery
+import os
 import pathlib
 
 import numpy as np
@@ -44,7 +45,7 @@ _lib.rollover_step.argtypes = [_dp, _dp, _dp, _dp, _dp, ctypes.c_int, _ip]
 _lib.rollover_step.restype = ctypes.c_int
 _lib.rollover_eval.argtypes = [_dp, _dp, ctypes.c_int, _dp, _dp, _dp]
 _lib.rollover_eval.restype = ctypes.c_int
-_lib.rollover_step_many.argtypes = [_dp, _dp, ctypes.c_int, _dp, _dp, _ip]
+_lib.rollover_step_many.argtypes = [_dp, _dp, ctypes.c_int, _dp, _dp, _ip, ctypes.c_int]
 _lib.rollover_step_many.restype = ctypes.c_int
 
 
@@ -79,14 +80,26 @@ def step(P: np.ndarray, opt: np.ndarray, x: np.ndarray, sample_cap: int = 0) -> 
     return out, np.zeros((0, SAMPLE_WIDTH))
 
 
-def step_many(P: np.ndarray, opt: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Step maps of many states X (n, 8): (next states (n, 8), statuses (n,))."""
+def threads() -> int:
+    """Threads for batches of step maps: ROLLOVER_THREADS if set, else the cores this process may use."""
+    env = os.environ.get("ROLLOVER_THREADS")
+    if env:
+        try:
+            return max(1, min(16, int(env)))
+        except ValueError:
+            pass
+    return max(1, min(16, len(os.sched_getaffinity(0))))
+
+
+def step_many(P: np.ndarray, opt: np.ndarray, X: np.ndarray, nthreads: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Step maps of many states X (n, 8): (next states (n, 8), statuses (n,)), on `nthreads` threads."""
     P = np.ascontiguousarray(P, dtype=float)
     opt = np.ascontiguousarray(opt, dtype=float)
     X = np.ascontiguousarray(X, dtype=float)
     Y = np.zeros_like(X)
     st = np.zeros(len(X), dtype=np.intc)
-    _lib.rollover_step_many(_ptr(P), _ptr(opt), len(X), _ptr(X), _ptr(Y), st.ctypes.data_as(_ip))
+    _lib.rollover_step_many(_ptr(P), _ptr(opt), len(X), _ptr(X), _ptr(Y), st.ctypes.data_as(_ip),
+                            threads() if nthreads is None else nthreads)
     return Y, st
 
 

@@ -76,7 +76,7 @@ def plan(ra_values: Sequence[float], rb_values: Sequence[float], slopes: Sequenc
 class Scheduler:
     """Which grid point to solve next, and from which solved gait.
 
-    `next()` returns (task, start) with start = (params, fixed point) of a solved neighbour, or
+    `next()` returns (task, start) with start = (params, fixed point, Jacobian) of a solved neighbour, or
     None for a cold start; it returns None when nothing is ready (wait for a `complete`)."""
 
     def __init__(self, tasks: Iterable[Task], base: Params = NOMINAL, done: dict[Key, Gait] | None = None):
@@ -84,7 +84,7 @@ class Scheduler:
         self.by_index = {t.index: t.key for t in self.tasks.values()}
         self.pending = set(self.tasks)
         self.running: set[Key] = set()
-        self.solved: dict[Key, tuple[Params, np.ndarray]] = {}
+        self.solved: dict[Key, tuple[Params, np.ndarray, np.ndarray | None]] = {}
         self.results: dict[Key, Gait] = {}
         self.base = base
         self.ready: dict[Key, Key] = {}   # pending key -> the solved neighbour to start from
@@ -93,7 +93,7 @@ class Scheduler:
                 self.pending.discard(key)
                 self.results[key] = g
                 if g.found:
-                    self.solved[key] = (g.params, g.fixed_point)
+                    self.solved[key] = (g.params, g.fixed_point, g.jacobian)
         for key in list(self.solved):
             self._release(key)
         self.seeded = bool(self.solved)
@@ -116,7 +116,7 @@ class Scheduler:
     def finished(self) -> bool:
         return not self.pending and not self.running
 
-    def next(self) -> tuple[Task, tuple[Params, np.ndarray] | None] | None:
+    def next(self) -> tuple[Task, tuple[Params, np.ndarray, np.ndarray | None] | None] | None:
         if not self.pending:
             return None
         if not self.seeded:
@@ -138,7 +138,7 @@ class Scheduler:
             return self._take(key, src)
         return self._take(key, None)
 
-    def _take(self, key: Key, start: tuple[Params, np.ndarray] | None):
+    def _take(self, key: Key, start: tuple[Params, np.ndarray, np.ndarray | None] | None):
         self.pending.discard(key)
         self.ready.pop(key, None)
         self.running.add(key)
@@ -148,7 +148,7 @@ class Scheduler:
         self.running.discard(key)
         self.results[key] = gait
         if gait.found:
-            self.solved[key] = (gait.params, gait.fixed_point)
+            self.solved[key] = (gait.params, gait.fixed_point, gait.jacobian)
             self._release(key)
 
     def requeue(self, key: Key) -> None:
@@ -161,15 +161,17 @@ class Scheduler:
                 break
 
 
-def solve_task(params: Params, start: tuple[Params, np.ndarray] | None) -> Gait:
-    """One grid point: continuation from a solved neighbour, else the cold start of find_gait."""
+def solve_task(params: Params, start: tuple[Params, np.ndarray, np.ndarray | None] | None) -> Gait:
+    """One grid point: continuation from a solved neighbour (its fixed point and Jacobian), else
+    the cold start of find_gait."""
     if start is None:
         return find_gait(params)
-    g = find_gait(params, guess=start[1], guess_params=start[0])
-    return g
+    return find_gait(params, guess=start[1], guess_params=start[0], guess_jacobian=start[2])
 
 
 def _worker_init() -> None:
+    # one worker per core already: the Jacobian's step maps run on the worker's own thread
+    os.environ["ROLLOVER_THREADS"] = "1"
     os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 

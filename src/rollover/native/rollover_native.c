@@ -10,6 +10,7 @@
  * State y = (theta, psi, L1, L2, theta', psi', L1', L2', E_damp[J]).
  */
 #include <math.h>
+#include <pthread.h>
 #include <string.h>
 
 #include "model_gen.h"
@@ -481,15 +482,45 @@ int rollover_eval(const double *P, const double *opt, int phase, const double *x
 }
 
 /* Many step maps at once (finite-difference Jacobian columns): x_in (n x 8) -> x_out (n x 8),
- * status (n). One call keeps the per-call overhead of the wrapper out of the Jacobian. */
-int rollover_step_many(const double *P, const double *opt, int n, const double *x_in, double *x_out, int *status)
+ * status (n), spread over `nthreads` POSIX threads created for this call only (none outlive it,
+ * so a process may fork afterwards). The step map has no global state: rows are independent. */
+typedef struct {
+    const double *P, *opt, *x_in;
+    double *x_out;
+    int *status;
+    int begin, end;
+} batch_t;
+
+static void *run_batch(void *arg)
 {
+    batch_t *b = (batch_t *)arg;
     double out[OUT_SIZE];
-    int bad = 0;
-    for (int i = 0; i < n; ++i) {
-        status[i] = rollover_step(P, opt, x_in + 8 * i, out, NULL, 0, NULL);
-        memcpy(x_out + 8 * i, out + OUT_X_NEXT, sizeof(double) * 8);
-        bad |= status[i];
+    for (int i = b->begin; i < b->end; ++i) {
+        b->status[i] = rollover_step(b->P, b->opt, b->x_in + 8 * i, out, NULL, 0, NULL);
+        memcpy(b->x_out + 8 * i, out + OUT_X_NEXT, sizeof(double) * 8);
     }
+    return NULL;
+}
+
+int rollover_step_many(const double *P, const double *opt, int n, const double *x_in, double *x_out,
+                       int *status, int nthreads)
+{
+    if (nthreads < 1) nthreads = 1;
+    if (nthreads > 16) nthreads = 16;
+    if (nthreads > n) nthreads = n > 0 ? n : 1;
+    batch_t b[16];
+    pthread_t th[16];
+    int started[16] = {0};
+    for (int k = 0; k < nthreads; ++k) {
+        b[k] = (batch_t){P, opt, x_in, x_out, status, (int)((long)n * k / nthreads), (int)((long)n * (k + 1) / nthreads)};
+        if (k > 0) started[k] = pthread_create(&th[k], NULL, run_batch, &b[k]) == 0;
+    }
+    run_batch(&b[0]);
+    for (int k = 1; k < nthreads; ++k) {
+        if (started[k]) pthread_join(th[k], NULL);
+        else run_batch(&b[k]);               /* no thread to be had: do it here */
+    }
+    int bad = 0;
+    for (int i = 0; i < n; ++i) bad |= status[i];
     return bad;
 }

@@ -54,4 +54,5 @@ enum {
 int rollover_step(const double *P, const double *opt, const double *x_in, double *out,
                   double *samples, int cap, int *nsamples);
 int rollover_eval(const double *P, const double *opt, int phase, const double *x, double *dy, double *aux);
-int rollover_step_many(const double *P, const double *opt, int n, const double *x_in, double *x_out, int *status);
+int rollover_step_many(const double *P, const double *opt, int n, const double *x_in, double *x_out, int *status,
+                       int nthreads);
