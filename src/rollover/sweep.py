@@ -155,6 +155,8 @@ class Scheduler:
         """A query was lost (its worker died): hand it out again."""
         self.running.discard(key)
         self.pending.add(key)
+        if not self.solved:
+            self.seeded = False          # the seed itself was lost: start over from it
         for n in self.neighbours(key):
             if n in self.solved:
                 self.ready[key] = n
