@@ -138,3 +138,31 @@ def test_cli_bad_input_exits_2_with_one_line(args):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("rollover: error:")
     assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("ra,rb", [(0.01, 0.01), (0.4, 0.01), (0.01, 0.4), (0.4, 0.4), (0.2, 0.05), (0.35, 0.05)])
+def test_cold_start_reaches_the_corners_of_the_paper_sweep(ra, rb):
+    from rollover import gait as gaitmod
+    saved = list(gaitmod._ATLAS)
+    gaitmod._ATLAS.clear()                 # nothing solved before but the nominal gait
+    try:
+        g = find_gait(NOMINAL.replace(ra=ra, rb=rb))
+    finally:
+        gaitmod._ATLAS[:] = saved
+    assert g.found, g.message
+    assert g.residual < 1e-9
+    assert g.cot == pytest.approx(math.sin(math.radians(2.0)), rel=1e-6)
+
+
+def test_ground_force_balances_weight_over_a_periodic_step(nominal_gait):
+    """Momentum is periodic: the mean ground force over a step plus the heel-strike impulse per
+    step equals the total weight, in both slope components (x: sin a, y: cos a)."""
+    tr = simulate(NOMINAL, nominal_gait.fixed_point, 1, rate_hz=20000)
+    F = tr.grf_stance + tr.grf_swing
+    t = tr.t
+    keep = np.concatenate([[True], np.diff(t) > 0])          # one sample per instant
+    impulse = np.trapezoid(F[keep], t[keep], axis=0)
+    s = tr.steps[0]
+    impulse += s.impulse_lead + s.impulse_trail
+    weight = NOMINAL.Mtot * NOMINAL.g * np.array([math.sin(NOMINAL.slope), math.cos(NOMINAL.slope)])
+    np.testing.assert_allclose(impulse / s.t_to, weight, rtol=0, atol=1e-4 * NOMINAL.Mtot * NOMINAL.g)
