@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from typing import Callable, Sequence
 
 import numpy as np
@@ -222,27 +223,41 @@ def nominal_guess(params: Params) -> np.ndarray:
     return NOMINAL_GUESS_B.copy() if params.leg_ref == "B" else NOMINAL_GUESS_A.copy()
 
 
-def homotopy(start: Params, target: Params) -> Callable[[float], Params]:
-    """Params on the straight line from start (s = 0) to target (s = 1), in every numeric field."""
-    names = ("M", "m", "l", "k", "b", "Lnat", "ra", "rb", "slope", "g")
-    a = np.array([getattr(start, n) for n in names])
-    b = np.array([getattr(target, n) for n in names])
+_LINEAR = ("l", "ra", "rb", "slope")            # may be zero: interpolated linearly
+_GEOMETRIC = ("M", "m", "k", "b", "Lnat", "g")  # positive scales: interpolated geometrically (b if > 0)
+MAX_CONTINUATION_STEPS = 400
 
+
+def _geometric(name: str, a: float, b: float) -> bool:
+    return name in _GEOMETRIC and a > 0 and b > 0
+
+
+def homotopy(start: Params, target: Params) -> Callable[[float], Params]:
+    """Params on the path from start (s = 0) to target (s = 1): linear in the foot radii, the
+    slope and l, geometric in the positive scales (masses, stiffness, damping, length, g)."""
     def at(s: float) -> Params:
-        v = a + s * (b - a) if s < 1 else b
-        return target.replace(**{n: float(val) for n, val in zip(names, v)})
+        if s >= 1:
+            return target
+        vals = {}
+        for n in _LINEAR + _GEOMETRIC:
+            a, b = getattr(start, n), getattr(target, n)
+            vals[n] = float(a * (b / a) ** s) if _geometric(n, a, b) else float(a + s * (b - a))
+        return target.replace(**vals)
     return at
 
 
 def continuation_steps(start: Params, target: Params, max_step: float = CONTINUATION_STEP) -> int:
-    """How many equal steps keep every change within the continuation step (foot radii in m,
-    slope in degrees/10, other parameters in relative terms / 10)."""
+    """How many equal steps of the homotopy keep each change small: foot radii within max_step
+    (m), the slope within 0.2 deg, l within 0.01 m, the scales within a factor 1.1 per step."""
     d = max(abs(target.ra - start.ra), abs(target.rb - start.rb)) / max_step
-    d = max(d, abs(math.degrees(target.slope - start.slope)) / 0.2)
-    for n in ("M", "m", "l", "k", "b", "Lnat", "g"):
+    d = max(d, abs(math.degrees(target.slope - start.slope)) / 0.2, abs(target.l - start.l) / 0.01)
+    for n in _GEOMETRIC:
         a, b = getattr(start, n), getattr(target, n)
-        d = max(d, abs(b - a) / max(abs(a), 1e-9) / 0.1)
-    return max(1, math.ceil(d - 1e-12))
+        if _geometric(n, a, b):
+            d = max(d, abs(math.log(b / a)) / math.log(1.1))
+        else:
+            d = max(d, abs(b - a) / max(abs(a), abs(b), 1e-300) / 0.1)
+    return max(1, math.ceil(d - 1e-9))
 
 
 def continue_to(target: Params, start_params: Params, start_x: np.ndarray, tol: float = TOL,
@@ -253,6 +268,10 @@ def continue_to(target: Params, start_params: Params, start_x: np.ndarray, tol: 
     Newton leaves P's domain."""
     path = homotopy(start_params, target)
     n = continuation_steps(start_params, target)
+    if n > MAX_CONTINUATION_STEPS:
+        return failed(target, Status.NO_CONVERGENCE,
+                      f"these parameters are too far from any solved gait ({n} continuation steps; "
+                      f"at most {MAX_CONTINUATION_STEPS}): give a guess, or approach them in stages")
     s, ds = 0.0, 1.0 / n
     x_prev, s_prev = None, None
     x = np.asarray(start_x, dtype=float).copy()
@@ -287,7 +306,8 @@ def continue_to(target: Params, start_params: Params, start_x: np.ndarray, tol: 
 
 def find_gait(params: Params = NOMINAL, guess: Sequence[float] | None = None, tol: float = TOL,
               max_iter: int = MAX_ITER, should_stop: Callable[[], bool] | None = None,
-              guess_params: Params | None = None, guess_jacobian: np.ndarray | None = None) -> Gait:
+              guess_params: Params | None = None, guess_jacobian: np.ndarray | None = None,
+              time_budget_s: float | None = None) -> Gait:
     """The gait of `params`.
 
     * guess and guess_params given: the guess is the fixed point of guess_params (a solved
@@ -297,7 +317,25 @@ def find_gait(params: Params = NOMINAL, guess: Sequence[float] | None = None, to
       process (the nominal gait, solved from a built-in guess, at the least). This is the cold
       start: it needs no guess for any foot where a gait is connected to the nominal one.
     `guess_jacobian` (the Jacobian of P at the guess, e.g. a neighbour's) saves Newton work.
+    `time_budget_s` bounds the wall time (checked between Newton iterations; one step map is a
+    few ms, a very stiff biped's up to ~1 s): past it the answer is NO_CONVERGENCE with that reason.
     `should_stop()` is polled between Newton iterations (cancellation)."""
+    if time_budget_s is not None:
+        deadline = time.monotonic() + time_budget_s
+        outer = should_stop
+        expired = []
+
+        def should_stop() -> bool:
+            if outer is not None and outer():
+                return True
+            if time.monotonic() > deadline:
+                expired.append(True)
+                return True
+            return False
+        g = find_gait(params, guess, tol, max_iter, should_stop, guess_params, guess_jacobian)
+        if expired and g.status == Status.CANCELLED:
+            return failed(params, Status.NO_CONVERGENCE, f"time budget of {time_budget_s:g} s exhausted before convergence")
+        return g
     if guess is not None:
         g = np.asarray(guess, dtype=float)
         if g.shape != (8,) or not np.all(np.isfinite(g)):
@@ -310,7 +348,7 @@ def find_gait(params: Params = NOMINAL, guess: Sequence[float] | None = None, to
                 remember(gait)
         if gait.found or gait.status == Status.CANCELLED:
             return gait
-    base = nominal_gait(params.leg_ref, params.g)
+    base = nominal_gait(params.leg_ref)
     if not base.found:
         return base
     start_p, start_x, start_J = nearest_known(params, base)
@@ -349,10 +387,10 @@ def nearest_known(params: Params, base: Gait) -> tuple[Params, np.ndarray, np.nd
 _NOMINAL_CACHE: dict[tuple, Gait] = {}
 
 
-def nominal_gait(leg_ref: str = "B", g: float = 9.81) -> Gait:
+def nominal_gait(leg_ref: str = "B") -> Gait:
     """The Table I gait (computed once per process from the built-in guess)."""
-    key = (leg_ref, g)
+    key = (leg_ref,)
     if key not in _NOMINAL_CACHE:
-        p = NOMINAL.replace(leg_ref=leg_ref, g=g)
+        p = NOMINAL.replace(leg_ref=leg_ref)
         _NOMINAL_CACHE[key] = solve(p, nominal_guess(p))
     return _NOMINAL_CACHE[key]
