@@ -24,6 +24,14 @@ MAX_ITER = 40
 NOMINAL_GUESS_B = np.array([-0.35, -0.40, 0.97, 0.985, 0.9, -0.9, 0.0, 0.0])
 NOMINAL_GUESS_A = np.array([-0.25, -0.25, 0.97, 0.97, 0.6, 0.0, 0.0, 0.0])
 CONTINUATION_STEP = 0.02   # m in ra, rb (MODEL.md sec. 6: steps over ~0.02 m can leave P's domain)
+# Corrector distance beyond which a continuation step is taken to have jumped to another gait
+# (some feet have two: e.g. rb = 0.02 m, ra = 0.08-0.18 m, a second, unstable gait with a 0.99 s
+# period beside the 1.2 s one). Mixed units, like eq. (28): neighbouring grid points 0.01-0.02 m
+# apart differ by ~0.01-0.03 in the state.
+BRANCH_JUMP = 0.06
+# Relative change of the step period beyond which a step has changed gait: two gaits can lie close
+# in state and far apart in period (heel strike at the first or at a later ground contact).
+PERIOD_JUMP = 0.05
 
 
 @dataclasses.dataclass(frozen=True)
@@ -278,6 +286,8 @@ def continue_to(target: Params, start_params: Params, start_x: np.ndarray, tol: 
     halvings = 0
     total_it = 0
     J = jacobian0
+    note = ""
+    period_prev = stepmod.take_step(start_params, x).t_to if continuation_steps(start_params, target) <= MAX_CONTINUATION_STEPS else None
     while True:
         s_new = min(1.0, s + ds)
         pred = x if x_prev is None else x + (x - x_prev) * (s_new - s) / (s - s_prev)
@@ -288,6 +298,17 @@ def continue_to(target: Params, start_params: Params, start_x: np.ndarray, tol: 
         except _Cancelled:
             return failed(target, Status.CANCELLED, "cancelled")
         total_it += it
+        jumped = False
+        if st == Status.OK:
+            period = stepmod.take_step(p_new, xn).t_to
+            jumped = (float(np.max(np.abs(xn - pred))) > BRANCH_JUMP
+                      or (period_prev is not None and abs(period - period_prev) > PERIOD_JUMP * period_prev))
+        if jumped and halvings < max_halvings:
+            halvings += 1            # a smaller step keeps Newton on the branch it follows
+            ds *= 0.5
+            continue
+        if jumped:
+            note = " (the corrector jumped more than BRANCH_JUMP from the prediction even in small steps: another gait branch may have been reached)"
         if st != Status.OK:
             J = None
             if halvings >= max_halvings:
@@ -298,9 +319,12 @@ def continue_to(target: Params, start_params: Params, start_x: np.ndarray, tol: 
             continue
         if final:
             gait = describe(target, xn, res, total_it)
+            if note:
+                gait = dataclasses.replace(gait, message="ok" + note)
             remember(gait)
             return gait
         x_prev, s_prev, x, s = x, s, xn, s_new
+        period_prev = period
         J = Jn if Jn is not None else J
 
 
