@@ -41,7 +41,7 @@ bool found
 bool stable
 
 # The fixed point, in the state convention above (rad, rad, m, m, rad/s,
-# rad/s, m/s, m/s). All zeros if not found.
+# rad/s, m/s, m/s). NaN if not found.
 float64[8] fixed_point
 
 # Eigenvalues of the Jacobian of P at the fixed point: real and imaginary parts,

@@ -18,7 +18,8 @@ from .errors import Status
 from .params import NOMINAL, Params
 
 TOL = 1e-9                 # eq. (28): max_i |P(x)_i - x_i| < TOL (mixed units, as in MODEL.md sec. 6)
-FD_STEP = 1e-6             # forward-difference step of the Jacobian
+FD_STEP = 1e-7             # forward-difference step of the Jacobian (1e-6 leaves a 2e-4 truncation
+                           # error in |eig| for ra < rb; 1e-7: 2e-5; bench/README.md)
 MAX_ITER = 40
 # A cold-start guess for the nominal biped, option B (MODEL.md sec. 6; 11 NR iterations).
 NOMINAL_GUESS_B = np.array([-0.35, -0.40, 0.97, 0.985, 0.9, -0.9, 0.0, 0.0])
@@ -256,9 +257,9 @@ def homotopy(start: Params, target: Params) -> Callable[[float], Params]:
 
 def continuation_steps(start: Params, target: Params, max_step: float = CONTINUATION_STEP) -> int:
     """How many equal steps of the homotopy keep each change small: foot radii within max_step
-    (m), the slope within 0.2 deg, l within 0.01 m, the scales within a factor 1.1 per step."""
+    (m), the slope within 0.3 deg, l within 0.01 m, the scales within a factor 1.1 per step."""
     d = max(abs(target.ra - start.ra), abs(target.rb - start.rb)) / max_step
-    d = max(d, abs(math.degrees(target.slope - start.slope)) / 0.2, abs(target.l - start.l) / 0.01)
+    d = max(d, abs(math.degrees(target.slope - start.slope)) / 0.3, abs(target.l - start.l) / 0.01)
     for n in _GEOMETRIC:
         a, b = getattr(start, n), getattr(target, n)
         if _geometric(n, a, b):

@@ -25,8 +25,8 @@ def gait_result(g: Gait, stamp_ns: int = 0, frame_id: str = "") -> dict[str, Any
     """The GaitResult message of a gait, as a nested dict (every array full length)."""
     eig = np.asarray(g.eigenvalues, dtype=complex)
     fp = np.asarray(g.fixed_point, dtype=float)
-    if fp.shape != (8,):
-        fp = np.full(8, math.nan)
+    if fp.shape != (8,) or not g.found:
+        fp = np.full(8, math.nan)             # no gait: no fixed point (GaitResult.msg)
     sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
     return {
         "header": {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": frame_id},

@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import argparse
 import math
+
+import numpy as np
 import time
 from typing import Any
 
@@ -76,13 +78,20 @@ def solve_request(req: Any, max_iterations_cap: int = 200, min_tolerance: float 
         elif max_iter > max_iterations_cap:
             notes.append(f"max_iterations clamped from {max_iter} to {max_iterations_cap}")
             max_iter = max_iterations_cap
-        guess = None
+        guess = guess_params = guess_jacobian = None
         if req.use_guess:
             guess = state_vector(list(req.initial_guess), "initial_guess")
+            if req.guess_is_gait:       # the fixed point of a solved neighbour: continue from it
+                guess_params = params_from_msg(req.guess_foot, req.params).replace(slope=float(req.guess_slope))
+                jac = np.asarray(list(req.guess_jacobian), dtype=float)
+                if jac.size not in (0, 64) or not np.all(np.isfinite(jac)):
+                    raise RequestError(f"guess_jacobian must be empty or 64 finite numbers, got {jac.size}")
+                guess_jacobian = jac.reshape(8, 8) if jac.size else None
     except (ParameterError, RequestError, ValueError, TypeError, OverflowError) as e:
         return rejected_dict(req.foot, req.params, Status.INVALID_REQUEST, str(e))
 
-    g = gaitmod.find_gait(params, guess=guess, tol=tol, max_iter=max_iter, time_budget_s=time_limit_s)
+    g = gaitmod.find_gait(params, guess=guess, tol=tol, max_iter=max_iter, time_budget_s=time_limit_s,
+                          guess_params=guess_params, guess_jacobian=guess_jacobian)
     d = gait_to_dict(g)
     if notes:
         d["message"] = f"{d['message']} ({'; '.join(notes)})"

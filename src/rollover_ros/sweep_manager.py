@@ -11,17 +11,13 @@ it is solved) and records every GaitResult into a rosbag2-layout MCAP bag
 - Servers: the `servers` parameter (service names), or, when it is empty, every service named
   /rollover/gait_*/find_gait of type FindGait (looked up again every second, so servers may come
   and go during a sweep). One request in flight per server.
-- Warm start (parameter `warm_start`: auto | always | never, default auto): FindGait carries an
-  initial guess but not the parameters it belongs to, so a server can only run Newton from a
-  neighbour's fixed point, where the in-process sweep continues from the neighbour's parameters.
-  More than a continuation step away Newton can land on another gait: with ra, rb in {0.2, 0.28,
-  0.363} (0.083 m apart) it found, at (0.363, 0.28), an unstable gait (|lambda| = 4.7, 0.96 m/s)
-  next to the stable one (|lambda| = 0.43, 0.85 m/s) that continuation follows. So `auto` sends
-  the neighbour's fixed point only when the neighbour is within one of the core's continuation
-  steps (rollover.gait.continuation_steps == 1: 0.02 m in ra, rb, 0.2 deg of slope); otherwise
-  the request goes out without a guess and the server continues from the nearest gait it has
-  solved itself (the core's cold start; in scheduler order mostly a grid neighbour), which
-  follows the same branch as `rollover sweep`. `always` is faster on coarse grids, at that risk.
+- Warm start (parameter `warm_start`: auto | always | never, default auto; auto = always): each
+  request carries the solved neighbour's fixed point with that neighbour's foot and slope
+  (FindGait's guess_is_gait), and the server follows that gait to the requested shape by
+  continuation, as `rollover sweep` does in-process, so both stay on the same gait branch. (Newton
+  alone from a neighbour 0.083 m away found, at (0.363, 0.28), an unstable gait, |lambda| = 4.7,
+  beside the stable one, |lambda| = 0.43, that continuation follows.) `never` sends no guess:
+  each server then continues from the nearest gait it has solved itself.
 - Timeouts: a request unanswered after `request_timeout_s` (60 s) marks its server bad for
   `bad_server_cooldown_s` (300 s) and goes back to the queue for another server; a server whose
   service disappears (a killed process, once DDS notices) loses its request the same way. A late
@@ -70,7 +66,6 @@ from rollover_interfaces.srv import FindGait
 
 from rollover import bags
 from rollover.errors import ParameterError, Status
-from rollover.gait import continuation_steps
 from rollover.params import NOMINAL, Params
 from rollover.records import gait_from_row
 from rollover.sweep import Scheduler, key_of, plan
@@ -428,24 +423,19 @@ class SweepManager(Node):
             task, start = item
             req = FindGait.Request()
             req.foot, req.params = foot_to_msg(task.params), params_to_msg(task.params)
-            warm = start is not None and self._warm(start[0], task.params)
+            warm = start is not None and self.settings["warm_start"] != "never"
             req.use_guess = warm
             guess = np.asarray(start[1], dtype=float) if warm else np.zeros(8)
             req.initial_guess = np.array([float(v) for v in guess])
+            if warm:    # the neighbour's gait: the server follows it here by continuation
+                req.guess_is_gait = True
+                req.guess_foot = foot_to_msg(start[0])
+                req.guess_slope = float(start[0].slope)
+                if start[2] is not None:
+                    req.guess_jacobian = [float(v) for v in np.asarray(start[2], dtype=float).ravel()]
             req.tolerance = float(self.settings["tolerance"])
             req.max_iterations = int(self.settings["max_iterations"])
             srv.inflight = (task.key, srv.client.call_async(req), now)
-
-    def _warm(self, neighbour, params) -> bool:
-        """Send the neighbour's fixed point as the guess? (warm_start: auto = only when the
-        neighbour is within one of the core's continuation steps, where Newton from it stays on
-        the gait that continuation would follow.)"""
-        mode = self.settings["warm_start"]
-        if mode == "always":
-            return True
-        if mode == "never":
-            return False
-        return continuation_steps(neighbour, params) <= 1
 
     def _record(self, run: _Run, goal_handle, key: tuple, result: dict) -> None:
         """Write one GaitResult (dict) to the bag, then tell the scheduler and publish feedback."""

@@ -51,12 +51,9 @@ def test_type_names():
 
 
 def test_gait_result_status_constants():
-    expected = {
-        "STATUS_OK": 0, "STATUS_NO_CONVERGENCE": 1, "STATUS_NO_HEEL_STRIKE": 2,
-        "STATUS_FALL": 3, "STATUS_LEADING_FOOT_LIFT": 4, "STATUS_FLIGHT": 5,
-        "STATUS_DOUBLE_STANCE_TIMEOUT": 6, "STATUS_INVALID_REQUEST": 7,
-        "STATUS_INTERNAL_ERROR": 8, "STATUS_NEGATIVE_IMPULSE": 9, "STATUS_CANCELLED": 10,
-    }
+    """GaitResult's STATUS_* constants are the core's Status codes, one for one."""
+    from rollover.errors import Status
+    expected = {f"STATUS_{s.name}": int(s) for s in Status}
     for name, value in expected.items():
         assert getattr(GaitResult, name) == value, name
     # no other STATUS_ constants sneaked in, so count_by_status can be sized from them
@@ -98,7 +95,8 @@ def test_field_types_and_defaults():
     assert list(WalkerEnergy.get_fields_and_field_types()) == [
         "header", "kinetic", "elastic", "gravitational", "dissipated", "total"]
     assert list(FindGait.Request.get_fields_and_field_types()) == [
-        "foot", "params", "use_guess", "initial_guess", "tolerance", "max_iterations"]
+        "foot", "params", "use_guess", "initial_guess", "tolerance", "max_iterations",
+        "guess_is_gait", "guess_foot", "guess_slope", "guess_jacobian"]
     assert list(FindGait.Response.get_fields_and_field_types()) == ["result"]
     assert list(RunSweep.Goal.get_fields_and_field_types()) == [
         "ra_values", "rb_values", "slopes", "params", "bag_path"]
