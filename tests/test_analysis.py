@@ -47,7 +47,7 @@ def sim(tmp_path_factory):
     """A perturbed nominal walk of 4 steps at 250 Hz, as a bag, with its Trajectory."""
     g = find_gait(NOMINAL)
     tr = simulate(g.params, g.fixed_point + 0.01 * np.array([1, 1, 0, 0, 1, 1, 0, 0.0]), 4, rate_hz=250.0)
-    path = write_trajectory(tr, tmp_path_factory.mktemp("sim") / "walk")
+    path = write_trajectory(tr, tmp_path_factory.mktemp("sim") / "walk", rate_hz=250.0)
     return path, tr
 
 
@@ -193,7 +193,7 @@ def test_frames_from_joint_states_match_markers(sim, tmp_path):
     info = {"params": tr.params.as_dict(), "step_lengths_m": tr.step_lengths}
     with BagWriter(bare, sync_every_s=1.0) as w:
         w.write(SIM_INFO_TOPIC, "std_msgs/msg/String", {"data": json.dumps(info)}, 0)
-        for topic, type_name, t, msg in trajectory_messages(tr, marker_rate_hz=0):
+        for topic, type_name, t, msg in trajectory_messages(tr, 250.0, marker_rate_hz=0):
             if topic in ("/walker/joint_states", "/walker/events"):
                 w.write(topic, type_name, msg, int(round(t * 1e9)))
     marked, _, _ = load_frames(path)

@@ -44,7 +44,7 @@ def test_simulate_bag_has_the_simulator_topics(tmp_path, nominal_gait):
                             (walker_msgs.TOPIC_ENERGY, walker_msgs.TYPE_ENERGY),
                             (walker_msgs.TOPIC_MARKERS, walker_msgs.TYPE_MARKERS)]:
         assert topics[name]["type"] == type_name
-    assert topics[walker_msgs.TOPIC_EVENTS]["count"] == 4
+    assert topics[walker_msgs.TOPIC_EVENTS]["count"] == 5          # reset, then HS and TO twice
     js = list(bags.read_messages(out, [walker_msgs.TOPIC_JOINTS]))
     assert js[0].msg["name"] == walker_msgs.JOINT_NAMES
     stamps = [m.stamp_ns for m in js]

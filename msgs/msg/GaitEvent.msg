@@ -31,5 +31,18 @@ float64 time
 # [theta, psi (rad), L1, L2 (m), dtheta, dpsi (rad/s), dL1, dL2 (m/s)].
 float64[8] state
 
+# Energy dissipated since the last RESET (dampers and heel-strike impacts), in J, at the event
+# (a heel strike's own impact loss included). NaN if unknown.
+float64 dissipated
+
+# Kinetic energy lost in this heel strike's impact, in J (0 for other events). It is included
+# in `dissipated` from this event on.
+float64 impact_loss
+
+# Hip position along the slope (x of the slope frame), in m, measured from the stance foot's
+# contact reference at the last RESET. Differences between toe-offs are step lengths, and
+# dissipated / (Mtot g hip advance) is the cost of transport (paper eq. 30). NaN if unknown.
+float64 hip_x
+
 # Human readable detail (e.g. why the walker fell); may be empty.
 string message

@@ -47,7 +47,7 @@ __all__ = [
 ENERGY_TOPIC = "/walker/energy"
 EVENTS_TOPIC = "/walker/events"
 SIM_INFO_TOPIC = "/rollover/sim_info"
-HEEL_STRIKE, TOE_OFF, FALL = 0, 1, 2
+HEEL_STRIKE, TOE_OFF, FALL, RESET = 0, 1, 2, 3
 DPI = 120
 _GREY = "0.78"           # cells where no gait was found
 
@@ -679,7 +679,8 @@ def energy_series(bag: str | Path) -> dict[str, Any]:
                 else:
                     impact_field = None
         elif m.topic == EVENTS_TOPIC:
-            events.append({k: m.msg[k] for k in ("event", "foot", "step_index", "time")})
+            events.append({k: m.msg.get(k, math.nan) for k in ("event", "foot", "step_index", "time", "dissipated",
+                                                                "hip_x", "impact_loss")})
         elif m.topic == SIM_INFO_TOPIC:
             info = json.loads(m.msg["data"])
     out: dict[str, Any] = {"t": np.array(t)}
@@ -690,7 +691,16 @@ def energy_series(bag: str | Path) -> dict[str, Any]:
     events.sort(key=lambda e: e["time"])
     out["events"], out["info"] = events, info
     hs = [e["time"] for e in events if e["event"] == HEEL_STRIKE]
-    if impact_field and len(impact_field) == len(t):
+    hs_ev = [e for e in events if e["event"] == HEEL_STRIKE]
+    if hs_ev and all(math.isfinite(e["impact_loss"]) for e in hs_ev):
+        # GaitEvent carries each heel strike's impact loss: exact
+        out["impact_losses"] = [float(e["impact_loss"]) for e in hs_ev]
+        imp = np.zeros_like(out["t"])
+        for e in hs_ev:
+            imp[out["t"] >= e["time"] - 1e-9] += e["impact_loss"]
+        out["impact"] = imp
+        out["impact_source"] = "GaitEvent.impact_loss of each heel strike"
+    elif impact_field and len(impact_field) == len(t):
         out["impact"] = np.array(impact_field)[order]
         out["impact_source"] = "bag field WalkerEnergy.impact"
         out["impact_losses"] = [float(np.interp(h + 1e-9, out["t"], out["impact"]) - np.interp(h - 1e-9, out["t"], out["impact"]))
@@ -748,11 +758,22 @@ def sim_steps(series: Mapping[str, Any]) -> dict[str, Any]:
     g = float(params.get("g", 9.81))
     slope = float(params.get("slope", math.radians(-2.0)))
     to = [e for e in series["events"] if e["event"] == TOE_OFF]
-    lengths = [float(v) for v in info.get("step_lengths_m", [])]
-    n = min(len(to), len(lengths))
-    t_to = np.array([e["time"] for e in to[:n]])
-    lost = np.interp(t_to, series["t"], series["dissipated"]) - (series["dissipated"][0] if len(series["t"]) else 0.0)
-    dist = np.cumsum(lengths[:n])
+    reset = [e for e in series["events"] if e["event"] == RESET]
+    exact = bool(reset) and all(math.isfinite(e["dissipated"]) and math.isfinite(e["hip_x"]) for e in to + reset[:1])
+    if exact:
+        # GaitEvent carries the dissipated energy and the hip position at each event: exact
+        n = len(to)
+        t_to = np.array([e["time"] for e in to])
+        lost = np.array([e["dissipated"] for e in to]) - reset[0]["dissipated"]
+        dist = np.array([e["hip_x"] for e in to]) - reset[0]["hip_x"]
+        lengths = list(np.diff(np.concatenate([[0.0], dist])))
+    else:
+        # older bags: step lengths from the sim_info header, losses interpolated at the toe-offs
+        lengths = [float(v) for v in info.get("step_lengths_m", [])]
+        n = min(len(to), len(lengths))
+        t_to = np.array([e["time"] for e in to[:n]])
+        lost = np.interp(t_to, series["t"], series["dissipated"]) - (series["dissipated"][0] if len(series["t"]) else 0.0)
+        dist = np.cumsum(lengths[:n])
     step_lost = np.diff(np.concatenate([[0.0], lost]))
     with np.errstate(invalid="ignore", divide="ignore"):
         cum = lost / (mtot * g * dist)

@@ -112,7 +112,7 @@ def cmd_simulate(a: argparse.Namespace) -> int:
         x0 = g.fixed_point + a.perturb * np.array([1, 1, 0, 0, 1, 1, 0, 0], dtype=float)
     tr = simulate(params, x0, a.steps, rate_hz=a.rate_hz)
     from . import timeseries
-    path = timeseries.save(tr, a.out)
+    path = timeseries.save(tr, a.out, a.rate_hz)
     print(f"{len(tr.steps)} steps, {tr.t[-1] if len(tr.t) else 0:.3f} s simulated, {len(tr.t)} samples -> {path}"
           + ("" if tr.status == 0 else f" (stopped: {tr.message})"))
     return 0

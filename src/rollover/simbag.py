@@ -12,11 +12,11 @@ from .walker_msgs import trajectory_messages
 SIM_INFO_TOPIC = "/rollover/sim_info"
 
 
-def write_trajectory(tr: Trajectory, path: pathlib.Path) -> pathlib.Path:
-    info = {"params": tr.params.as_dict(), "status": tr.status.name.lower(), "message": tr.message,
+def write_trajectory(tr: Trajectory, path: pathlib.Path, rate_hz: float = 1000.0) -> pathlib.Path:
+    info = {"params": tr.params.as_dict(), "rate_hz": rate_hz, "status": tr.status.name.lower(), "message": tr.message,
             "steps": len(tr.steps), "step_lengths_m": tr.step_lengths}
     with BagWriter(path, metadata={"rollover_simulation": json.dumps(info)}, sync_every_s=1.0) as bag:
         bag.write(SIM_INFO_TOPIC, "std_msgs/msg/String", {"data": json.dumps(info)}, 0)
-        for topic, type_name, t, msg in trajectory_messages(tr):
+        for topic, type_name, t, msg in trajectory_messages(tr, rate_hz):
             bag.write(topic, type_name, msg, int(round(t * 1e9)))
     return path

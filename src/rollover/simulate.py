@@ -29,6 +29,9 @@ class Event:
     foot: int            # LEFT or RIGHT: the foot that strikes / lifts
     state: np.ndarray    # (8) model state (stance/swing ordering) at the event
     message: str = ""
+    dissipated: float = math.nan   # J since t = 0 (dampers and impacts, this heel strike's included)
+    hip_x: float = math.nan        # m along the slope, from the contact reference at t = 0
+    impact_loss: float = 0.0       # J lost in this heel strike (0 for other events)
 
 
 @dataclasses.dataclass
@@ -120,11 +123,14 @@ def simulate(params: Params, x0: np.ndarray, steps: int, rate_hz: float = 1000.0
             status, message = s.status, s.status.reason
             events.append(Event("fall", t_off + float(out[native.OUT_FAIL_TIME]), k, stance, s.x_hs_minus, message))
             break
-        events.append(Event("heel_strike", t_off + s.t_hs, k, swing, s.x_hs_minus))
-        events.append(Event("toe_off", t_off + s.t_to, k, stance, s.x_to))
         hip0 = positions(params, s.x_start, xref)["hip"][0]
         adv = contact_advance(params, s.x_hs_minus)
         hip1 = positions(params, s.x_to, xref)["hip"][0]
+        events.append(Event("heel_strike", t_off + s.t_hs, k, swing, s.x_hs_minus,
+                            dissipated=diss + s.damper_loss_ssp + s.impact_loss,
+                            hip_x=float(positions(params, s.x_hs_minus, xref)["hip"][0]), impact_loss=s.impact_loss))
+        events.append(Event("toe_off", t_off + s.t_to, k, stance, s.x_to,
+                            dissipated=diss + s.damper_loss + s.impact_loss, hip_x=float(hip1)))
         lengths.append(float(hip1 - hip0))
         diss += s.damper_loss + s.impact_loss
         imp += s.impact_loss

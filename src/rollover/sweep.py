@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import multiprocessing
 import os
 import time
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -205,7 +206,11 @@ def run_sweep(ra_values: Sequence[float], rb_values: Sequence[float], slopes: Se
             if progress:
                 progress(n_done, total)
         return sched.results
-    with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
+    # forkserver, not fork: the caller may hold threads or rclpy objects (a ROS node, a test
+    # process) that a forked child must not inherit; the fork server is a fresh interpreter.
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["rollover.sweep"])
+    with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, mp_context=ctx) as pool:
         futures: dict[Future, Task] = {}
         while not sched.finished:
             stop = bool(should_stop and should_stop())

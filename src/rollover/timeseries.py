@@ -17,7 +17,7 @@ def table(tr: Trajectory) -> np.ndarray:
                             tr.hip_x, tr.kinetic, tr.elastic, tr.gravitational, tr.dissipated, tr.total])
 
 
-def save(tr: Trajectory, out: str) -> pathlib.Path:
+def save(tr: Trajectory, out: str, rate_hz: float = 1000.0) -> pathlib.Path:
     path = pathlib.Path(out)
     if path.suffix == ".npz":
         np.savez_compressed(path, columns=np.array(COLUMNS), data=table(tr),
@@ -27,4 +27,4 @@ def save(tr: Trajectory, out: str) -> pathlib.Path:
         np.savetxt(path, table(tr), delimiter=",", header=",".join(COLUMNS), comments="")
         return path
     from .simbag import write_trajectory
-    return write_trajectory(tr, path)
+    return write_trajectory(tr, path, rate_hz)

@@ -68,11 +68,20 @@ def energy(t: float, kinetic: float, elastic: float, gravitational: float, dissi
             "total": float(kinetic + elastic + gravitational + dissipated)}
 
 
-def event(kind: str, t: float, foot_: int, step: int, state: np.ndarray, message: str = "") -> dict[str, Any]:
+def event(kind: str, t: float, foot_: int, step: int, state: np.ndarray, message: str = "",
+          dissipated: float = math.nan, hip_x: float = math.nan, impact_loss: float = 0.0) -> dict[str, Any]:
+    """GaitEvent: what happened, to which foot, when; the state, the energy dissipated since the
+    reset (J) and the hip position along the slope (m) at that instant."""
     st = np.asarray(state, dtype=float)
     st = st if st.shape == (8,) else np.full(8, math.nan)
     return {"header": {"stamp": stamp(t), "frame_id": ""}, "event": EVENT_CODES[kind], "foot": int(foot_),
-            "step_index": int(step), "time": float(t), "state": [float(v) for v in st], "message": message}
+            "step_index": int(step), "time": float(t), "state": [float(v) for v in st],
+            "dissipated": float(dissipated), "impact_loss": float(impact_loss), "hip_x": float(hip_x),
+            "message": message}
+
+
+def _event_msg(e) -> dict[str, Any]:
+    return event(e.kind, e.time, e.foot, e.step, e.state, e.message, e.dissipated, e.hip_x, e.impact_loss)
 
 
 def _to_world(params: Params, pts: np.ndarray) -> list[dict[str, float]]:
@@ -121,24 +130,49 @@ def markers(t: float, params: Params, x: np.ndarray, x0: float, stance_leg: int)
     return {"markers": ms}
 
 
-def trajectory_messages(tr: Trajectory, marker_rate_hz: float = 30.0) -> Iterator[tuple[str, str, float, dict]]:
-    """(topic, type, time s, message dict) of a whole trajectory in time order, as the node publishes."""
+def published_samples(tr: Trajectory, rate_hz: float) -> np.ndarray:
+    """Indices of the samples the simulator node publishes: those on each step's sampling grid
+    (1/rate_hz from the step start), strictly later than the last one by half a period. The
+    core's extra samples at heel strike and toe-off are not published as samples; they are the
+    GaitEvents."""
+    starts = np.concatenate([[0.0], np.cumsum([s.t_to for s in tr.steps if s.ok])])
+    local = tr.t - starts[np.minimum(tr.step, len(starts) - 1)]
+    on_grid = np.abs(local * rate_hz - np.round(local * rate_hz)) < 1e-6
+    keep, last = [], -math.inf
+    for i in np.flatnonzero(on_grid):
+        if tr.t[i] > last + 0.5 / rate_hz:
+            keep.append(i)
+            last = tr.t[i]
+    return np.asarray(keep, dtype=int)
+
+
+def trajectory_messages(tr: Trajectory, rate_hz: float, marker_rate_hz: float = 30.0
+                        ) -> Iterator[tuple[str, str, float, dict]]:
+    """(topic, type, time s, message dict) of a whole trajectory in time order, as the simulator
+    node publishes it: the samples of `published_samples`, the events, markers at marker_rate_hz.
+    Gravitational energy is counted from the start (WalkerEnergy.msg)."""
     phys = tr.physical()
     ev = sorted(tr.events, key=lambda e: e.time)
     ei = 0
     next_marker = 0.0
-    for i in range(len(tr.t)):
+    idx = published_samples(tr, rate_hz)
+    vg0 = float(tr.gravitational[0]) if len(tr.t) else 0.0
+    if len(tr.t):       # the episode starts with a RESET, as the node's does
+        yield TOPIC_EVENTS, TYPE_EVENT, 0.0, event("reset", 0.0, LEFT, 0, tr.x[0], "reset", 0.0,
+                                                   float(tr.hip_x[0]))
+    for i in idx:
         t = float(tr.t[i])
         while ei < len(ev) and ev[ei].time <= t + 1e-12:
             e = ev[ei]
-            yield TOPIC_EVENTS, TYPE_EVENT, e.time, event(e.kind, e.time, e.foot, e.step, e.state, e.message)
+            yield TOPIC_EVENTS, TYPE_EVENT, e.time, _event_msg(e)
             ei += 1
         yield TOPIC_JOINTS, TYPE_JOINTS, t, joint_state(t, phys, i, tr.params)
         yield TOPIC_GRF[LEFT], TYPE_WRENCH, t, wrench(t, phys["grf_left"][i])
         yield TOPIC_GRF[RIGHT], TYPE_WRENCH, t, wrench(t, phys["grf_right"][i])
-        yield TOPIC_ENERGY, TYPE_ENERGY, t, energy(t, tr.kinetic[i], tr.elastic[i], tr.gravitational[i], tr.dissipated[i])
+        yield TOPIC_ENERGY, TYPE_ENERGY, t, energy(t, tr.kinetic[i], tr.elastic[i], tr.gravitational[i] - vg0,
+                                                   tr.dissipated[i])
         if marker_rate_hz > 0 and t >= next_marker - 1e-12:
             yield TOPIC_MARKERS, TYPE_MARKERS, t, markers(t, tr.params, tr.x[i], float(tr.x0[i]), int(tr.stance_leg[i]))
             next_marker += 1.0 / marker_rate_hz
     for e in ev[ei:]:
-        yield TOPIC_EVENTS, TYPE_EVENT, e.time, event(e.kind, e.time, e.foot, e.step, e.state, e.message)
+        yield TOPIC_EVENTS, TYPE_EVENT, e.time, _event_msg(e)

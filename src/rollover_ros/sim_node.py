@@ -81,6 +81,7 @@ from . import _node
 from .convert import state_vector
 from .rawmsg import RawLayout, msg_from_dict, split_ns, stamp_slots
 from rollover import walker_msgs as wm
+from rollover.step import positions
 from rollover.simulate import LEFT, RIGHT
 
 from .walker import EV_RESET, Chunk, Episode, marker_points
@@ -393,7 +394,8 @@ class SimNode(Node):
         self.chunk, self.cursor = None, 0
         if math.isfinite(self.last_stamp):
             self.t_base = self.last_stamp + 1.0 / cfg["rate_hz"]
-        self.pending_events = [(0.0, EV_RESET, 0, 0, x0.copy(), "reset")]
+        hip0 = float(positions(p, x0)["hip"][0])
+        self.pending_events = [(0.0, EV_RESET, 0, 0, x0.copy(), "reset", 0.0, hip0, 0.0)]
         self.next_clock = self.t_base
         self.next_marker = self.t_base
         self.anchor = None
@@ -415,7 +417,8 @@ class SimNode(Node):
         self.chunk = ep.next_step()
         self.cursor = 0
         for ev in self.chunk.events:
-            self.pending_events.append((ev.time, ev.kind, ev.foot, ev.step, ev.state, ev.message))
+            self.pending_events.append((ev.time, ev.kind, ev.foot, ev.step, ev.state, ev.message,
+                                        ev.dissipated, ev.hip_x, ev.impact_loss))
         return True
 
     # --- publishing ----------------------------------------------------------------------
@@ -485,20 +488,22 @@ class SimNode(Node):
     def _flush_events(self, limit: float) -> bool:
         """Publish pending events up to ROS time `limit`; False if some wait for later."""
         while self.pending_events:
-            t, kind, foot, step, state, message = self.pending_events[0]
+            t, kind, foot, step, state, message, *energy = self.pending_events[0]
             if t + self.t_base > limit:
                 return False
             self.pending_events.pop(0)
-            self._publish_event(t, kind, foot, step, state, message)
+            self._publish_event(t, kind, foot, step, state, message, *energy)
         return True
 
-    def _publish_event(self, t: float, kind: int, foot: int, step: int, state: np.ndarray, message: str) -> None:
+    def _publish_event(self, t: float, kind: int, foot: int, step: int, state: np.ndarray, message: str,
+                       dissipated: float = math.nan, hip_x: float = math.nan, impact_loss: float = 0.0) -> None:
         self._make_room(self.pub_events, 1)
         ev = GaitEvent()
         sec, nsec = divmod(int(round((t + self.t_base) * 1e9)), 1_000_000_000)
         ev.header.stamp.sec, ev.header.stamp.nanosec = int(sec), int(nsec)
         ev.event, ev.foot, ev.step_index, ev.time = int(kind), int(foot), int(step), float(t)
         ev.state = np.array([float(a) for a in state], dtype=float)
+        ev.dissipated, ev.hip_x, ev.impact_loss = float(dissipated), float(hip_x), float(impact_loss)
         ev.message = str(message)
         self.pub_events.publish(ev)
         self._window[self.pub_events][0] += 1

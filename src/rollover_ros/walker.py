@@ -40,6 +40,9 @@ class Event:
     step: int
     state: np.ndarray      # (8) model state at the event
     message: str = ""
+    dissipated: float = math.nan   # J since the reset (GaitEvent.dissipated)
+    hip_x: float = math.nan        # m along the slope from the reset's contact reference
+    impact_loss: float = 0.0       # J lost in this heel strike
 
 
 @dataclasses.dataclass
@@ -119,7 +122,9 @@ class Episode:
         for ev in tr.events:
             f = ev.foot if stance == LEFT else (RIGHT if ev.foot == LEFT else LEFT)
             events.append(Event(time=float(ev.time + self.t_off), kind=_KINDS[ev.kind], foot=int(f),
-                                step=self.k, state=np.asarray(ev.state, dtype=float).copy(), message=ev.message))
+                                step=self.k, state=np.asarray(ev.state, dtype=float).copy(), message=ev.message,
+                                dissipated=float(ev.dissipated + self.dissipated), hip_x=float(ev.hip_x + self.xref),
+                                impact_loss=float(ev.impact_loss)))
         chunk = Chunk(step=self.k, stance=stance, t=t_all[idx], x=x, x0=self.xref,
                       position=pos[idx], velocity=vel[idx], effort=eff[idx],
                       grf_left=phys["grf_left"][idx], grf_right=phys["grf_right"][idx], energy=energy,

@@ -75,7 +75,7 @@ def test_episode_packs_what_walker_msgs_describes(nominal_gait):
     x0 = nominal_gait.fixed_point
     tr = simulate(p, x0, 2, 1000.0)
     ref: dict[tuple[str, int], dict] = {}
-    for topic, _, t, m in wm.trajectory_messages(tr, marker_rate_hz=1000.0):
+    for topic, _, t, m in wm.trajectory_messages(tr, 1000.0, marker_rate_hz=1000.0):
         ref[(topic, _ns(t))] = m      # at a toe-off the next step's first sample wins, as in the node
     ep = Episode(p, x0, 1000.0)
     L = _layouts()

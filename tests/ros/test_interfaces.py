@@ -90,7 +90,8 @@ def test_field_types_and_defaults():
     assert not p.use_defaults and p.hip_mass == 0.0 and p.slope == 0.0
     assert list(FootShape.get_fields_and_field_types()) == ["ra", "rb"]
     assert list(GaitEvent.get_fields_and_field_types()) == [
-        "header", "event", "foot", "step_index", "time", "state", "message"]
+        "header", "event", "foot", "step_index", "time", "state", "dissipated", "impact_loss", "hip_x",
+        "message"]
     assert GaitEvent().state.shape == (8,)
     assert list(WalkerEnergy.get_fields_and_field_types()) == [
         "header", "kinetic", "elastic", "gravitational", "dissipated", "total"]
