@@ -838,7 +838,7 @@ def fig5_figure(series: Mapping[str, Any], title_extra: str = ""):
                bbox_to_anchor=(0.97, 0.955))
     drift = float(np.ptp(series["total"])) if len(t) else math.nan
     note = (f"Sum with impact losses varies by {drift:.1e} J over the run. Impact losses: "
-            + ("from the bag." if series["impact_source"].startswith("bag") else
+            + ("from the bag." if series["impact_source"].startswith(("bag", "GaitEvent")) else
                "recovered from the jumps of the dissipated energy at each heel strike."))
     fig.suptitle("Fig. 5 — energy of the passive walker over time" + (f"\n{title_extra}" if title_extra else ""),
                  fontsize=12)

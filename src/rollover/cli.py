@@ -133,6 +133,9 @@ class Progress:
     def __call__(self, done: int, total: int) -> None:
         import time
         now = time.monotonic()
+        if (done, total) == getattr(self, "_last", None):
+            return                      # nothing new to say
+        self._last = (done, total)
         if self.t0 is None:
             self.t0, self.start_done = now, done
         el = now - self.t0
