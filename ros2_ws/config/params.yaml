@@ -35,7 +35,7 @@ rollover_gait_server:
   ros__parameters:
     max_iterations_cap: 200  # requests asking for more Newton iterations get this many
     min_tolerance: 1.0e-12   # requests asking for a tighter tolerance get this one
-    time_limit_s: 30.0       # a search running longer is stopped (STATUS_CANCELLED)
+    time_limit_s: 30.0       # a search running longer is stopped (STATUS_NO_CONVERGENCE, with that reason)
 
 rollover_sweep:
   ros__parameters:
@@ -45,6 +45,5 @@ rollover_sweep:
     default_bag_path: out/sweep      # used when the goal's bag_path is empty (relative: to the cwd)
     tolerance: 0.0              # per request; 0 = the server's default (1e-9)
     max_iterations: 0           # per request; 0 = the server's default (40)
-    warm_start: auto            # send a solved neighbour's fixed point as the guess: auto (when
-                                # within one continuation step), always (faster on coarse grids,
-                                # can land on another gait), never
+    warm_start: auto            # send a solved neighbour's gait (fixed point, foot, slope) for the
+                                # server to continue from: auto = always; never = no guess
