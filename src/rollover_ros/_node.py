@@ -3,7 +3,9 @@
 - `ROS_AUTOMATIC_DISCOVERY_RANGE` defaults to LOCALHOST (DDS discovery stays on loopback unless
   the user asks for more, e.g. SUBNET or ROS_STATIC_PEERS for several machines).
 - SIGINT and SIGTERM end the node without a traceback (rclpy turns SIGTERM into
-  ExternalShutdownException out of spin); exit code 0.
+  ExternalShutdownException out of spin; an executor caught between its check of the context and
+  building its wait set fails with RCLError "context is not valid" instead: also a clean stop);
+  exit code 0.
 - A configuration error (`rollover.errors.ParameterError`, `ConfigError`) is one line on stderr
   and exit code 2; anything else is a traceback and exit code 1.
 """
@@ -15,6 +17,9 @@ import sys
 from typing import Callable, Sequence
 
 from rollover.errors import ParameterError
+
+
+WAKE_S = 0.5
 
 
 class ConfigError(Exception):
@@ -49,6 +54,7 @@ def run(prog: str, make_node: Callable[[argparse.Namespace], object], parser: ar
         return int(e.code or 0)
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     rclpy.init(args=full)
     node = None
     executor = None
@@ -57,12 +63,20 @@ def run(prog: str, make_node: Callable[[argparse.Namespace], object], parser: ar
         node = make_node(args)
         executor = executor_factory() if executor_factory else rclpy.executors.SingleThreadedExecutor()
         executor.add_node(node)
+        # rclpy can miss the wake-up of a shutdown (SIGINT/SIGTERM) that races its wait set and
+        # then wait for ever (seen under load: spin() stuck in wait_set.wait after SIGTERM); a
+        # timer makes spin() look at the context again at least every WAKE_S.
+        node.create_timer(WAKE_S, lambda: None)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         rc = 0
     except (ParameterError, ConfigError) as e:
         print(f"{prog}: error: {e}", file=sys.stderr)
         rc = 2
+    except _rclpy.RCLError:
+        if rclpy.ok():          # a real failure, not the signal handler's shutdown racing spin
+            raise
+        rc = 0
     finally:
         if node is not None:
             try:

@@ -54,7 +54,7 @@ class RequestError(ValueError):
 
 
 def solve_request(req: Any, max_iterations_cap: int = 200, min_tolerance: float = 1e-12,
-                  time_limit_s: float = 30.0) -> dict[str, Any]:
+                  time_limit_s: float = 30.0, should_stop: Any = None) -> dict[str, Any]:
     """FindGait.Request -> GaitResult dict. Raises nothing for bad input (it becomes the status);
     only unexpected errors propagate (the caller turns them into STATUS_INTERNAL_ERROR)."""
     notes: list[str] = []
@@ -91,7 +91,7 @@ def solve_request(req: Any, max_iterations_cap: int = 200, min_tolerance: float 
         return rejected_dict(req.foot, req.params, Status.INVALID_REQUEST, str(e))
 
     g = gaitmod.find_gait(params, guess=guess, tol=tol, max_iter=max_iter, time_budget_s=time_limit_s,
-                          guess_params=guess_params, guess_jacobian=guess_jacobian)
+                          guess_params=guess_params, guess_jacobian=guess_jacobian, should_stop=should_stop)
     d = gait_to_dict(g)
     if notes:
         d["message"] = f"{d['message']} ({'; '.join(notes)})"
@@ -136,7 +136,9 @@ class GaitServer(Node):
         self.requests += 1
         t0 = time.monotonic()
         try:
-            d = solve_request(request, **self.settings)
+            # a shutdown (SIGTERM shuts the context down; the search would run on for up to
+            # time_limit_s) stops the search between Newton iterations
+            d = solve_request(request, should_stop=lambda: not self.context.ok(), **self.settings)
         except Exception as e:  # noqa: BLE001 - every request gets an answer
             self.get_logger().error(f"request {self.requests}: internal error: {type(e).__name__}: {e}")
             d = rejected_dict(request.foot, request.params, Status.INTERNAL_ERROR,

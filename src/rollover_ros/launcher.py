@@ -18,12 +18,16 @@ through here); a child still running `--grace` seconds later gets SIGTERM, and S
 long again. A child that dies on its own does not stop the others. Exit code: 0 if every node
 ended cleanly (exit 0, also after a forwarded signal), 1 if any died with an error or a signal,
 2 for a bad command line or YAML. After a child was killed (SIGKILL, by anyone), `fastdds shm
-clean` removes the shared-memory segments it left.
+clean` removes the shared-memory segments it left, and `remove_orphan_ports` the port files
+that outlive it: a killed process never releases the ports of the other processes it had opened,
+so their files stay in /dev/shm after those processes exit cleanly, without the lock files by
+which `fastdds shm clean` recognises a dead port.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -158,6 +162,7 @@ def main(argv: list[str] | None = None) -> int:
         for c in children:
             c.signal(signum)
 
+    shm_before = _shm_names()
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     failed = False
     killed = False
@@ -209,6 +214,7 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(tmp, ignore_errors=True)
         if killed:
             shm_clean(env)
+            remove_orphan_ports(_shm_names() - shm_before)
     return 1 if failed else 0
 
 
@@ -221,6 +227,62 @@ def shm_clean(env: dict[str, str] | None = None) -> None:
                        timeout=30, check=False)
     except (OSError, subprocess.TimeoutExpired):
         pass
+
+
+SHM_DIR = Path("/dev/shm")
+_PORT_RE = re.compile(r"^fastrtps_port\d+$")
+
+
+def _shm_names() -> set[str]:
+    try:
+        return set(os.listdir(SHM_DIR))
+    except OSError:
+        return set()
+
+
+def _mapped_shm_files() -> set[str]:
+    """Names of the /dev/shm files that live processes (those whose maps this user can read) map."""
+    out: set[str] = set()
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            with open(f"/proc/{pid}/maps") as f:
+                for line in f:
+                    i = line.find("/dev/shm/")
+                    if i >= 0:
+                        out.add(line[i + 9:].split(" ")[0].rstrip("\n"))
+        except OSError:
+            continue
+    return out
+
+
+def remove_orphan_ports(candidates: set[str]) -> list[str]:
+    """Remove the Fast DDS port files among `candidates` (file names in /dev/shm) that nothing
+    uses: this user's, no listener lock file (<port>_el / _sl) and mapped by no live process. Such
+    a file is left when a process that had the port open was killed (its reference is never
+    dropped, so the port's owner does not unlink it on exit). Returns the names removed."""
+    ports = sorted(n for n in candidates if _PORT_RE.match(n))
+    if not ports:
+        return []
+    mapped = _mapped_shm_files()
+    removed = []
+    for name in ports:
+        path = SHM_DIR / name
+        try:
+            if path.stat().st_uid != os.getuid():
+                continue
+        except OSError:
+            continue
+        if name in mapped or (SHM_DIR / f"{name}_el").exists() or (SHM_DIR / f"{name}_sl").exists():
+            continue
+        for f in (path, SHM_DIR / f"sem.{name}_mutex"):
+            try:
+                f.unlink()
+            except OSError:
+                pass
+        removed.append(name)
+    return removed
 
 
 if __name__ == "__main__":

@@ -58,6 +58,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 
 from rollover_interfaces.action import RunSweep
@@ -94,7 +95,12 @@ class GoalError(Exception):
 
 
 def check_settings(v: dict[str, Any]) -> dict[str, Any]:
-    servers = [s for s in (v["servers"] or []) if s]
+    raw = v["servers"]
+    if raw is None:
+        raw = []
+    if isinstance(raw, (str, bytes)) or not isinstance(raw, (list, tuple)):
+        raise ParameterError(f"servers must be a list of service names, got {raw!r}")
+    servers = [s for s in raw if s]
     for s in servers:
         if not isinstance(s, str) or not s.startswith("/"):
             raise ParameterError(f"servers must be absolute service names, got {s!r}")
@@ -208,6 +214,8 @@ class SweepManager(Node):
         for p in params:
             if p.name not in DEFAULTS:
                 return SetParametersResult(successful=False, reason=f"unknown parameter {p.name}")
+            if p.type_ == Parameter.Type.NOT_SET:   # would undeclare it: every later change would fail
+                return SetParametersResult(successful=False, reason=f"{p.name} cannot be unset")
             v[p.name] = p.value
         try:
             self.settings = check_settings(v)
@@ -263,8 +271,11 @@ class SweepManager(Node):
         try:
             return self._run(goal_handle)
         except Exception as e:  # noqa: BLE001 - a failed goal must not take the node down
-            self.get_logger().error(f"sweep failed: {type(e).__name__}: {e}")
-            goal_handle.abort()
+            self._info(f"sweep failed: {type(e).__name__}: {e}")
+            try:
+                goal_handle.abort()
+            except Exception:  # noqa: BLE001 - the context may be gone (shutting down)
+                pass
             return RunSweep.Result(count_by_status=[0] * N_STATUS)
         finally:
             self._busy.release()
@@ -343,15 +354,23 @@ class SweepManager(Node):
         """Until every point is recorded (False) or the goal is cancelled (True)."""
         warned = 0.0
         while not run.complete():
+            if not self.context.ok():      # SIGINT/SIGTERM shut the context down before close() runs
+                self._stopping.set()
             if goal_handle.is_cancel_requested or self._stopping.is_set():
                 return True
             if not goal_handle.is_active:
                 return True
             now = time.monotonic()
-            if now - self._last_discovery > DISCOVERY_S or not self.servers:
-                self._discover()
-            self._collect(run, goal_handle, now)
-            self._dispatch(run, now)
+            try:
+                if now - self._last_discovery > DISCOVERY_S or not self.servers:
+                    self._discover()
+                self._collect(run, goal_handle, now)
+                self._dispatch(run, now)
+            except Exception:  # noqa: BLE001 - rclpy calls fail once the context is shut down
+                if self.context.ok():
+                    raise
+                self._stopping.set()
+                return True
             if not self.servers and now - warned > 10.0:
                 warned = now
                 self.get_logger().warning("no gait servers (/rollover/gait_*/find_gait) found; waiting")

@@ -21,6 +21,13 @@ def ros_env(domain: int, **extra: str) -> dict[str, str]:
     return env
 
 
+def _shm_names() -> set[str]:
+    try:
+        return set(os.listdir("/dev/shm"))
+    except OSError:
+        return set()
+
+
 def shm_clean() -> None:
     subprocess.run([str(FASTDDS), "shm", "clean"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                    timeout=30, check=False)
@@ -35,6 +42,7 @@ class Procs:
         self.log_dir = log_dir
         self.procs: list[tuple[str, subprocess.Popen, pathlib.Path]] = []
         self.killed = False
+        self.shm_before = _shm_names()
 
     def start(self, label: str, args: list[str], **env: str) -> subprocess.Popen:
         log = self.log_dir / f"{label}.log"
@@ -77,6 +85,9 @@ class Procs:
                 self.killed = True
         if self.killed:
             shm_clean()
+            # port files of the survivors that a killed process had open (shm clean misses them)
+            from rollover_ros.launcher import remove_orphan_ports
+            remove_orphan_ports(_shm_names() - self.shm_before)
         return rcs
 
     def dump(self) -> str:
